@@ -1,0 +1,97 @@
+"""A serial chain of dual-triangle segments (paper Sec. III, Fig. 4)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import as_finite_array, invalid
+from .segment import Segment
+
+__all__ = ["Manipulator"]
+
+
+@dataclass(frozen=True)
+class Manipulator:
+    """A planar serial chain of ``n >= 1`` dual-triangle segments, base fixed.
+
+    Segment i's distal triangle and segment i+1's proximal triangle form one rigid link of
+    length ``b2(i) + b1(i+1)``; the base is segment 1's proximal triangle (base corners on
+    x = 0, joint 1 at ``(b1(1), 0)``) and the end-point is the midpoint of the last distal
+    triangle's base, ``b2(n)`` beyond joint n.
+
+    Parameters
+    ----------
+    segments : tuple of Segment
+    """
+
+    segments: tuple[Segment, ...]
+
+    def __post_init__(self):
+        segs = tuple(self.segments)
+        if len(segs) < 1:
+            raise invalid("segments must hold at least one Segment, got none")
+        for i, s in enumerate(segs):
+            if not isinstance(s, Segment):
+                raise invalid(f"segments[{i}] must be a Segment, got {s!r}")
+        object.__setattr__(self, "segments", segs)
+
+    @classmethod
+    def symmetric(
+        cls, n_segments: int = 3, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7
+    ) -> Manipulator:
+        """``n_segments`` equal symmetric segments (the paper's arm for n = 3 and defaults)."""
+        if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
+            raise invalid(f"n_segments must be an integer >= 1, got {n_segments!r}")
+        seg = Segment.symmetric(a=a, b=b, k=k, L0=L0)
+        return cls(segments=(seg,) * int(n_segments))
+
+    @property
+    def n(self) -> int:
+        """Number of segments (joints)."""
+        return len(self.segments)
+
+    @property
+    def base_offset(self) -> float:
+        """x of joint 1: the height b1 of the base triangle."""
+        return self.segments[0].b1
+
+    @property
+    def link_lengths(self) -> np.ndarray:
+        """``l_i``, shape (n,): joint i to joint i+1 (``b2(i) + b1(i+1)``), and ``b2(n)`` last."""
+        s = self.segments
+        return np.array([s[i].b2 + (s[i + 1].b1 if i + 1 < len(s) else 0.0) for i in range(len(s))])
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """``q_lim`` of every segment, shape (n,) (rad)."""
+        return np.array([s.joint_limit for s in self.segments])
+
+    @property
+    def reach(self) -> float:
+        """Largest distance of the end-point from joint 1 (sum of link lengths)."""
+        return float(self.link_lengths.sum())
+
+    @property
+    def is_uniform_symmetric(self) -> bool:
+        """True when all segments are the same symmetric segment."""
+        return self.segments[0].is_symmetric and all(s == self.segments[0] for s in self.segments)
+
+    def straight_pose(self) -> np.ndarray:
+        """``q = 0``, shape (n,)."""
+        return np.zeros(self.n)
+
+    def check_q(self, name: str, q) -> np.ndarray:
+        """Validate a configuration array of shape ``(..., n)`` (finite, right length)."""
+        arr = as_finite_array(name, q)
+        if arr.ndim == 0 or arr.shape[-1] != self.n:
+            raise invalid(
+                f"{name} must have {self.n} joint angles (one per segment), got shape {arr.shape}: "
+                f"{np.asarray(q).tolist()!r}"
+            )
+        return arr
+
+    def within_limits(self, q) -> np.ndarray:
+        """``|q_i| < q_lim_i`` for every joint, shape (...)."""
+        return np.all(np.abs(np.asarray(q, dtype=float)) < self.joint_limits, axis=-1)
