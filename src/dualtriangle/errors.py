@@ -8,6 +8,7 @@ result object whose ``status`` is one of the codes below and whose ``success`` i
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 #: Every failure code the package reports. Where several apply, checks run in the order
@@ -83,7 +84,8 @@ def as_finite_array(name: str, value, *, shape_tail: tuple[int, ...] | None = No
         k = len(shape_tail)
         if arr.ndim < k or tuple(arr.shape[arr.ndim - k :]) != tuple(shape_tail):
             raise invalid(
-                f"{name} must have trailing shape {shape_tail}, got shape {arr.shape}: {_short(value)}"
+                f"{name} must have trailing shape {shape_tail}, "
+                f"got shape {arr.shape}: {_short(value)}"
             )
     if not np.all(np.isfinite(arr)):
         raise invalid(f"{name} must be finite, got {_short(value)}")
@@ -93,4 +95,3 @@ def as_finite_array(name: str, value, *, shape_tail: tuple[int, ...] | None = No
 def _short(value) -> str:
     text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
     return text if len(text) <= 120 else text[:117] + "..."
-

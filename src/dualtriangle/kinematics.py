@@ -42,7 +42,7 @@ def joint_positions(arm: Manipulator, q) -> np.ndarray:
     phi = _angles(q)
     l = arm.link_lengths
     steps = l[:-1, None] * np.stack([np.cos(phi[..., :-1]), np.sin(phi[..., :-1])], axis=-1)
-    P1 = np.broadcast_to(np.array([arm.base_offset, 0.0]), phi.shape[:-1] + (1, 2))
+    P1 = np.broadcast_to(np.array([arm.base_offset, 0.0]), (*phi.shape[:-1], 1, 2))
     return np.concatenate([P1, P1 + np.cumsum(steps, axis=-2)], axis=-2)
 
 
@@ -89,7 +89,9 @@ def endpoint_hessian(arm: Manipulator, q) -> np.ndarray:
     phi = _angles(q)
     l = arm.link_lengths
     n = arm.n
-    tail = -np.flip(np.cumsum(np.flip(l * np.stack([np.cos(phi), np.sin(phi)], axis=-2), -1), -1), -1)
+    tail = -np.flip(
+        np.cumsum(np.flip(l * np.stack([np.cos(phi), np.sin(phi)], axis=-2), -1), -1), -1
+    )
     idx = np.maximum.outer(np.arange(n), np.arange(n))
     return tail[..., idx]
 
@@ -105,7 +107,7 @@ def triangle_corners(arm: Manipulator, q) -> np.ndarray:
     """
     q = np.asarray(q, dtype=float)
     phi = _angles(q)
-    phi_prev = np.concatenate([np.zeros(phi.shape[:-1] + (1,)), phi[..., :-1]], axis=-1)
+    phi_prev = np.concatenate([np.zeros((*phi.shape[:-1], 1)), phi[..., :-1]], axis=-1)
     P = joint_positions(arm, q)  # (..., n, 2)
     segs = arm.segments
     a1 = np.array([s.a1 for s in segs])

@@ -42,7 +42,11 @@ class Manipulator:
         cls, n_segments: int = 3, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7
     ) -> Manipulator:
         """``n_segments`` equal symmetric segments (the paper's arm for n = 3 and defaults)."""
-        if isinstance(n_segments, bool) or not isinstance(n_segments, (int, np.integer)) or n_segments < 1:
+        if (
+            isinstance(n_segments, bool)
+            or not isinstance(n_segments, (int, np.integer))
+            or n_segments < 1
+        ):
             raise invalid(f"n_segments must be an integer >= 1, got {n_segments!r}")
         seg = Segment.symmetric(a=a, b=b, k=k, L0=L0)
         return cls(segments=(seg,) * int(n_segments))

@@ -1,4 +1,4 @@
-"""One dual-triangle segment: geometry, spring energy, torque, stiffness, equilibria (paper Sec. II).
+"""One dual-triangle segment: geometry, energy, torque, stiffness, equilibria (paper Sec. II-III).
 
 Geometry (see ``docs/conventions.md``): triangle 1 (proximal) has base corners (0, +a1) and
 (0, -a1) and apex O = (b1, 0), the passive joint; triangle 2 (distal) has apex O and base
@@ -26,8 +26,8 @@ from .errors import OK, as_finite_array, check_positive_finite, invalid
 
 __all__ = [
     "ControlLawResult",
-    "Equilibrium",
     "EquilibriaResult",
+    "Equilibrium",
     "Segment",
     "control_input_symmetric",
     "control_law",
@@ -282,7 +282,11 @@ def torque_symmetric(q, delta, a: float, b: float, k: float, L0: float) -> np.nd
     The symmetric segment's torque with rest lengths ``L0 -+ Delta``; equal to :func:`torque`.
     """
     q = np.asarray(q, dtype=float)
-    return 2.0 * k * ((b * b - a * a) * np.sin(q) - L0 * b * np.sin(0.5 * q) + delta * a * np.cos(0.5 * q))
+    return (
+        2.0
+        * k
+        * ((b * b - a * a) * np.sin(q) - L0 * b * np.sin(0.5 * q) + delta * a * np.cos(0.5 * q))
+    )
 
 
 def control_input_symmetric(q, m_ext, a: float, b: float, k: float, L0: float) -> np.ndarray:
@@ -294,7 +298,11 @@ def control_input_symmetric(q, m_ext, a: float, b: float, k: float, L0: float) -
     sign (see ``docs/conventions.md``).
     """
     q = np.asarray(q, dtype=float)
-    num = -np.asarray(m_ext, dtype=float) / (2.0 * k) + L0 * b * np.sin(0.5 * q) - (b * b - a * a) * np.sin(q)
+    num = (
+        -np.asarray(m_ext, dtype=float) / (2.0 * k)
+        + L0 * b * np.sin(0.5 * q)
+        - (b * b - a * a) * np.sin(q)
+    )
     return num / (a * np.cos(0.5 * q))
 
 
@@ -365,7 +373,9 @@ class EquilibriaResult:
 _SCAN_POINTS = 4001
 
 
-def equilibria(seg: Segment, rest_lengths, m_ext: float = 0.0, *, scan_points: int = _SCAN_POINTS) -> EquilibriaResult:
+def equilibria(
+    seg: Segment, rest_lengths, m_ext: float = 0.0, *, scan_points: int = _SCAN_POINTS
+) -> EquilibriaResult:
     """All solutions of ``M(q) + M_ext = 0`` with ``|q| < q_lim``, each with K and stability.
 
     Method: the critical points of ``f = M + M_ext`` (zeros of K) are bracketed on a dense
@@ -436,7 +446,9 @@ def equilibria(seg: Segment, rest_lengths, m_ext: float = 0.0, *, scan_points: i
     for x in roots:
         K = kfun(x)
         eqs.append(Equilibrium(q=float(x), stiffness=K, stable=bool(K > 0.0)))
-    return EquilibriaResult(equilibria=tuple(eqs), rest_lengths=(float(r[0]), float(r[1])), m_ext=m_ext)
+    return EquilibriaResult(
+        equilibria=tuple(eqs), rest_lengths=(float(r[0]), float(r[1])), m_ext=m_ext
+    )
 
 
 # --------------------------------------------------------------------------------------
