@@ -1,0 +1,1113 @@
+"""Command-line interface: ``dualtriangle SUBCOMMAND ...`` (also ``python -m dualtriangle``).
+
+Contract (issues 2-4):
+
+- Every subcommand accepts ``--json`` and then prints exactly one JSON object on stdout (logs
+  and progress go to stderr); success is ``{"status": "ok", ...}``, failure
+  ``{"status": "error", "error": {"code": CODE, "message": TEXT}}``. JSON numbers are always
+  finite; an absent value is ``null``.
+- Exit status: 0 success; 1 a well-formed request without an acceptable answer; 2 invalid input
+  (``invalid_parameters``, including bad flags and bad numbers: argparse errors are turned into
+  the same JSON error object under ``--json``).
+- Radians everywhere (arguments and JSON); the human-readable summaries add degrees.
+- Segment parameters ``--a --b --k --L0`` (defaults 1.1, 1, 1, 0.7, absolute and independent) and
+  ``--config FILE`` (TOML, see ``examples/arm.toml`` and :mod:`dualtriangle.config`) on every
+  subcommand; a flag given on the command line overrides the file.
+
+A :class:`~dualtriangle.errors.DualTriangleError` becomes the error object; any other exception
+is a bug and propagates with its traceback (exit 1) rather than being reported as an answer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import config as cfg
+from .errors import OK, DualTriangleError, invalid
+from .segment import control_law, equilibria
+
+__all__ = ["build_parser", "main"]
+
+#: Default output folder of ``dualtriangle demo``.
+DEMO_DIR = "dualtriangle-demo"
+#: The paper's example (Sec. III, Fig. 5-6): initial configuration of the demo.
+DEMO_Q0 = (-0.1, 0.1, 0.1)
+#: Load of the demo's loaded run (end-point force, units k b).
+DEMO_FORCE = (0.0, -0.05)
+
+
+# --------------------------------------------------------------------------------------
+# Argument parsing that never exits on bad input
+
+
+class _UsageError(Exception):
+    """An argparse error (bad flag, bad number): reported as ``invalid_parameters``, exit 2."""
+
+    def __init__(self, parser: argparse.ArgumentParser, message: str):
+        super().__init__(message)
+        self.parser = parser
+        self.message = message
+
+
+# argparse (3.11) only takes "-1" and "-.5" for negative numbers; accept "-1e-3" too, and let
+# "-inf" / "-nan" reach the type check so that they get the "must be finite" message.
+_NEGATIVE_NUMBER = re.compile(
+    r"^-(?:\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
+    def error(self, message):  # argparse hook: raise instead of printing and exiting
+        raise _UsageError(self, message)
+
+
+def _finite(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return x
+
+
+def _positive(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not math.isfinite(x) or x <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return x
+
+
+def _int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}") from None
+        if n < lo:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {text!r}")
+        return n
+
+    parse.__name__ = f"integer >= {lo}"
+    return parse
+
+
+def _common_options() -> argparse.ArgumentParser:
+    p = _Parser(add_help=False)
+    g = p.add_argument_group("output and configuration")
+    g.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    g.add_argument(
+        "--config",
+        metavar="FILE",
+        help="TOML file with the arm, q0, force, objective (examples/arm.toml); flags override it",
+    )
+    s = p.add_argument_group("segment parameters (uniform symmetric arm; lengths in units of b)")
+    for flag, default, text in (
+        ("--a", 1.1, "half-base a of each triangle"),
+        ("--b", 1.0, "height b of each triangle"),
+        ("--k", 1.0, "spring stiffness k"),
+        ("--L0", 0.7, "nominal spring rest length L0"),
+    ):
+        s.add_argument(
+            flag,
+            type=_positive,
+            default=None,
+            metavar=flag[2:].upper() if flag != "--L0" else "L0",
+            help=f"{text} (default {default})",
+        )
+    return p
+
+
+def _arm_options(*, q0: bool = True, objective: bool = True, force: bool = True, segments=True):
+    p = _Parser(add_help=False)
+    g = p.add_argument_group("manipulator and request")
+    if segments:
+        g.add_argument(
+            "--segments",
+            type=_int_at_least(1),
+            default=None,
+            metavar="N",
+            help="number of segments of the uniform arm (default 3)",
+        )
+    if q0:
+        g.add_argument(
+            "--q0",
+            type=_finite,
+            nargs="+",
+            default=None,
+            metavar="Q",
+            help="initial configuration, one angle per segment, rad (default: straight, q = 0)",
+        )
+    if objective:
+        g.add_argument(
+            "--objective",
+            choices=cfg.OBJECTIVES,
+            default=None,
+            help="redundancy resolution objective (default min-norm)",
+        )
+    if force:
+        g.add_argument(
+            "--force",
+            type=_finite,
+            nargs=2,
+            default=None,
+            metavar=("FX", "FY"),
+            help="end-point force (default 0 0)",
+        )
+    return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``dualtriangle`` argument parser (errors raise instead of exiting)."""
+    common = _common_options()
+    parser = _Parser(
+        prog="dualtriangle",
+        description=(
+            "Kinematic control of compliant serial manipulators built from dual-triangle "
+            "segments (Zhao, Pashkevich, Klimchik, Chablat). Angles in radians; lengths in "
+            "units of b. Every subcommand takes --json."
+        ),
+        epilog="Exit status: 0 success, 1 no acceptable answer, 2 invalid input.",
+    )
+    # accepted before the subcommand too (the output mode is read from argv by main())
+    parser.add_argument("--json", dest="json_anywhere", action="store_true", help=argparse.SUPPRESS)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser(
+        "control-law",
+        parents=[common],
+        help="control input Delta for a desired angle q (eq. 4-5)",
+        description="Control input Delta that holds one segment at angle Q under torque M_ext.",
+    )
+    p.add_argument("q", type=_finite, metavar="Q", help="desired joint angle (rad)")
+    p.add_argument("--m-ext", type=_finite, default=0.0, metavar="M", help="external torque")
+    p.add_argument(
+        "--segment", type=_int_at_least(1), default=None, metavar="I", help=_SEGMENT_HELP
+    )
+    p.set_defaults(handler=_cmd_control_law)
+
+    p = sub.add_parser(
+        "equilibria",
+        parents=[common],
+        help="all equilibria of one segment for given rest lengths",
+        description="All equilibria M(q) + M_ext = 0 inside the joint limits, sorted by q.",
+    )
+    p.add_argument(
+        "--rest-lengths",
+        type=_finite,
+        nargs=2,
+        required=True,
+        metavar=("L1_0", "L2_0"),
+        help="spring rest lengths",
+    )
+    p.add_argument("--m-ext", type=_finite, default=0.0, metavar="M", help="external torque")
+    p.add_argument(
+        "--segment", type=_int_at_least(1), default=None, metavar="I", help=_SEGMENT_HELP
+    )
+    p.set_defaults(handler=_cmd_equilibria)
+
+    p = sub.add_parser(
+        "figures",
+        parents=[common],
+        help="write the paper's figures as PNG files",
+        description="Write the paper's figures (fig2_..., fig3_..., ...) as PNG files.",
+    )
+    p.add_argument(
+        "--out", default="figures", metavar="DIR", help="output folder (default figures)"
+    )
+    p.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help="only these figures: fig2 ... fig6, fig6_caption, or numbers (6 = both fig6 files)",
+    )
+    p.set_defaults(handler=_cmd_figures)
+
+    p = sub.add_parser(
+        "ik",
+        parents=[common, _arm_options(force=False)],
+        help="inverse kinematics with redundancy resolution",
+        description="Configuration q that puts the end-point at (X, Y), by the chosen objective.",
+    )
+    p.add_argument("x", type=_finite, metavar="X")
+    p.add_argument("y", type=_finite, metavar="Y")
+    p.set_defaults(handler=_cmd_ik)
+
+    p = sub.add_parser(
+        "solve",
+        parents=[common, _arm_options()],
+        help="rest lengths that put the end-point at (X, Y) under a load, confirmed by simulation",
+        description=(
+            "The paper's control algorithm under load: q by redundancy resolution, tau = J^T F, "
+            "Delta per segment, rest lengths; stability and load margin; simulated from q0."
+        ),
+    )
+    p.add_argument("x", type=_finite, metavar="X")
+    p.add_argument("y", type=_finite, metavar="Y")
+    p.set_defaults(handler=_cmd_solve)
+
+    p = sub.add_parser(
+        "simulate",
+        parents=[common, _arm_options(q0=False, objective=False, segments=False)],
+        help="equilibrium the chain settles into for given rest lengths",
+        description="Forward statics: release the chain from --q-start and find its equilibrium.",
+    )
+    p.add_argument(
+        "--rest-lengths",
+        type=_finite,
+        nargs="+",
+        required=True,
+        metavar="L",
+        help="2n rest lengths L11 L12 L21 L22 ... (n follows from the count)",
+    )
+    p.add_argument(
+        "--q-start",
+        type=_finite,
+        nargs="+",
+        default=None,
+        metavar="Q",
+        help="start configuration (default: the file's q0, else straight)",
+    )
+    p.set_defaults(handler=_cmd_simulate)
+
+    p = sub.add_parser(
+        "path",
+        parents=[common, _arm_options()],
+        help="solve a sequence of targets (line, circle or CSV) into a CSV file",
+        description=(
+            "Solve every waypoint from the previous waypoint's configuration (the first from "
+            "q0), each confirmed by simulation; one CSV row per waypoint."
+        ),
+    )
+    shape = p.add_mutually_exclusive_group(required=True)
+    shape.add_argument("--line", type=_finite, nargs=4, metavar=("X0", "Y0", "X1", "Y1"))
+    shape.add_argument("--circle", type=_finite, nargs=3, metavar=("CX", "CY", "R"))
+    shape.add_argument("--csv", metavar="FILE", help="waypoints, header x,y")
+    p.add_argument(
+        "--points",
+        type=_int_at_least(2),
+        default=20,
+        metavar="N",
+        help="waypoints on a line or circle (default 20)",
+    )
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file to write")
+    p.add_argument("--no-progress", action="store_true", help="no progress on stderr")
+    p.set_defaults(handler=_cmd_path)
+
+    p = sub.add_parser(
+        "demo",
+        parents=[common, _arm_options(objective=True, force=True, q0=True)],
+        help="the paper's 3-segment example along a path, unloaded and loaded (start here)",
+        description=(
+            "The paper's example (a/b = 1.1, L0/b = 0.7, q0 = (-0.1, 0.1, 0.1)) moved along an "
+            "arc, unloaded and under an end-point force, every waypoint confirmed by the "
+            "statics simulator; writes the path CSVs and figures to --out."
+        ),
+    )
+    p.add_argument(
+        "--out", default=DEMO_DIR, metavar="DIR", help=f"output folder (default {DEMO_DIR})"
+    )
+    p.add_argument(
+        "--points",
+        type=_int_at_least(2),
+        default=20,
+        metavar="N",
+        help="waypoints on the demo path (default 20)",
+    )
+    p.add_argument("--no-figures", action="store_true", help="write only the CSV files")
+    p.set_defaults(handler=_cmd_demo)
+    return parser
+
+
+_SEGMENT_HELP = "segment number (from 1) of a --config file with [[segments]] tables (default 1)"
+
+
+# --------------------------------------------------------------------------------------
+# Reports and output
+
+
+@dataclass
+class _Report:
+    """What a subcommand answers: the JSON payload, a human summary and the exit status."""
+
+    payload: dict
+    text: str
+    exit_code: int = 0
+    extra_files: list = field(default_factory=list)
+
+
+def _exit_for(code: str) -> int:
+    return 2 if code == "invalid_parameters" else 1
+
+
+def _error_report(code: str, message: str, extra: dict | None = None, text: str = "") -> _Report:
+    payload = {"status": "error", "error": {"code": code, "message": message}}
+    if extra:
+        payload.update(extra)
+    return _Report(payload, text or f"error [{code}]: {message}", _exit_for(code))
+
+
+def _clean(obj):
+    """JSON-safe copy: numpy scalars and arrays to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _dumps(payload: dict) -> str:
+    return json.dumps(_clean(payload), allow_nan=False)
+
+
+def _fmt(x, digits: int = 6) -> str:
+    if x is None:
+        return "-"
+    x = float(x)
+    if not math.isfinite(x):
+        return "-"
+    return f"{x:.{digits}g}"
+
+
+def _deg(x) -> str:
+    return _fmt(math.degrees(float(x)), 5)
+
+
+def _vec(v, digits: int = 6) -> str:
+    return "(" + ", ".join(_fmt(x, digits) for x in np.ravel(v)) + ")"
+
+
+# --------------------------------------------------------------------------------------
+# Shared pieces of the subcommands
+
+
+def _config(args):
+    return None if args.config is None else cfg.load_config(args.config)
+
+
+def _arm(args, config, n_segments=None):
+    n = getattr(args, "segments", None) if n_segments is None else n_segments
+    return cfg.resolve_arm(config, n_segments=n, a=args.a, b=args.b, k=args.k, L0=args.L0)
+
+
+def _segment(args, config):
+    return cfg.resolve_segment(config, index=args.segment, a=args.a, b=args.b, k=args.k, L0=args.L0)
+
+
+def _status_of(result) -> tuple[str, str]:
+    status = result.status
+    if isinstance(status, np.ndarray):
+        status = status.item() if status.ndim == 0 else str(status.ravel()[0])
+    return str(status), str(getattr(result, "message", "") or "")
+
+
+def _failure(result, what: str) -> _Report | None:
+    """The error report of a failed single-target result, or None on success."""
+    status, message = _status_of(result)
+    if status == OK:
+        return None
+    return _error_report(status, message or f"{what} failed: {status}")
+
+
+# --------------------------------------------------------------------------------------
+# control-law, equilibria (segment model, issue 2)
+
+
+def _cmd_control_law(args) -> _Report:
+    seg = _segment(args, _config(args))
+    res = control_law(seg, args.q, args.m_ext)
+    bad = _failure(res, "control law")
+    if bad is not None:
+        return bad
+    delta = float(res.delta)
+    rest = [float(x) for x in res.rest_lengths]
+    K = float(res.stiffness)
+    S = float(res.sensitivity)
+    stable = bool(res.stable)
+    payload = {
+        "status": "ok",
+        "q": float(res.q),
+        "m_ext": float(res.m_ext),
+        "delta": delta,
+        "rest_lengths": rest,
+        "stiffness": K,
+        "sensitivity": S,
+        "stable": stable,
+    }
+    text = "\n".join(
+        [
+            f"control law at q = {_fmt(args.q)} rad ({_deg(args.q)} deg), "
+            f"M_ext = {_fmt(args.m_ext)}",
+            f"  Delta          = {_fmt(delta, 10)}",
+            f"  rest lengths   = L1_0 {_fmt(rest[0], 10)}, L2_0 {_fmt(rest[1], 10)}",
+            f"  stiffness K    = {_fmt(K, 10)} "
+            f"({'stable' if stable else 'NOT stable'}: K > 0 required)",
+            f"  sensitivity    = dDelta/dq {_fmt(S, 10)}",
+            f"  joint limit    = |q| < {_fmt(seg.joint_limit)} rad ({_deg(seg.joint_limit)} deg)",
+        ]
+    )
+    return _Report(payload, text)
+
+
+def _cmd_equilibria(args) -> _Report:
+    seg = _segment(args, _config(args))
+    r = args.rest_lengths
+    if r[0] <= 0 or r[1] <= 0:
+        raise invalid(f"--rest-lengths must be positive, got {r[0]!r} {r[1]!r}")
+    res = equilibria(seg, r, args.m_ext)
+    eqs = [{"q": e.q, "stiffness": e.stiffness, "stable": bool(e.stable)} for e in res.equilibria]
+    payload = {"status": "ok", "equilibria": eqs}
+    lines = [
+        f"equilibria for rest lengths ({_fmt(r[0])}, {_fmt(r[1])}), M_ext = {_fmt(args.m_ext)}, "
+        f"|q| < {_fmt(seg.joint_limit)} rad: {len(eqs)} found"
+    ]
+    for e in eqs:
+        lines.append(
+            f"  q = {_fmt(e['q'], 10):>14} rad ({_deg(e['q']):>8} deg)  "
+            f"K = {_fmt(e['stiffness']):>11}  {'stable' if e['stable'] else 'unstable'}"
+        )
+    return _Report(payload, "\n".join(lines))
+
+
+# --------------------------------------------------------------------------------------
+# figures
+
+
+def _need_matplotlib(what: str) -> None:
+    """Select the Agg backend (files only, no display), or fail clearly without matplotlib.
+
+    A missing optional dependency is reported as ``invalid_parameters`` (exit 2): the request
+    cannot be served by this installation, and the message says what to install.
+    """
+    try:
+        import matplotlib
+    except ImportError:
+        raise DualTriangleError(
+            "invalid_parameters",
+            f"{what} needs matplotlib, which is not installed: pip install 'dualtriangle[plot]'",
+        ) from None
+    matplotlib.use("Agg")
+
+
+def _reject_unused(args, names: Sequence[str], command: str) -> None:
+    given = [f"--{n}" for n in names if getattr(args, n, None) is not None]
+    if given:
+        raise invalid(
+            f"{command} draws the paper's fixed parameter sets; {', '.join(given)} not used"
+        )
+
+
+def _cmd_figures(args) -> _Report:
+    _reject_unused(args, ("a", "b", "k", "L0", "config"), "figures")
+    _need_matplotlib("figures")
+    from .figures import make_figures
+
+    which = None
+    if args.only is not None:
+        which = [int(w) if w.isdigit() else w for w in args.only]
+
+    def progress(path):
+        print(f"figures: wrote {path}", file=sys.stderr, flush=True)
+
+    files = [str(f) for f in make_figures(Path(args.out), which=which, progress=progress)]
+    payload = {"status": "ok", "files": files}
+    return _Report(payload, f"wrote {len(files)} files:\n" + "\n".join(f"  {f}" for f in files))
+
+
+# --------------------------------------------------------------------------------------
+# ik (issue 3)
+
+
+def _cmd_ik(args) -> _Report:
+    from .redundancy import ik
+
+    config = _config(args)
+    arm = _arm(args, config)
+    q0 = cfg.resolve_q0(config, args.q0, arm)
+    objective = cfg.resolve_objective(config, args.objective)
+    res = ik(arm, (args.x, args.y), q0=q0, objective=objective)
+    bad = _failure(res, "inverse kinematics")
+    if bad is not None:
+        return bad
+    q = np.asarray(res.q, dtype=float)
+    branch = getattr(res, "branch", None)
+    branch = None if (branch is None or arm.n != 3) else int(branch)
+    endpoint = np.asarray(res.endpoint, dtype=float)
+    payload = {
+        "status": "ok",
+        "q": q,
+        "objective": str(res.objective),
+        "objective_value": float(res.objective_value),
+        "endpoint": endpoint,
+        "branch": branch,
+    }
+    text = "\n".join(
+        [
+            f"ik to ({_fmt(args.x)}, {_fmt(args.y)}), objective {res.objective}"
+            + (f", branch {branch:+d}" if branch is not None else ""),
+            "  q = " + _vec(q, 10) + " rad",
+            "    = " + "(" + ", ".join(_deg(x) for x in q) + ") deg",
+            f"  objective value = {_fmt(res.objective_value, 10)}",
+            f"  end-point = {_vec(endpoint, 12)}",
+        ]
+    )
+    return _Report(payload, text)
+
+
+# --------------------------------------------------------------------------------------
+# solve (issue 4)
+
+
+def _solution_payload(sol) -> dict:
+    sim = sol.simulated
+    margin = sol.load_margin
+    return {
+        "status": "ok",
+        "q": np.asarray(sol.q, dtype=float),
+        "tau": np.asarray(sol.tau, dtype=float),
+        "delta": np.asarray(sol.delta, dtype=float),
+        "rest_lengths": np.asarray(sol.rest_lengths, dtype=float),
+        "endpoint": np.asarray(sol.endpoint, dtype=float),
+        "stable": bool(sol.stable),
+        "hessian_eigenvalues": np.asarray(sol.hessian_eigenvalues, dtype=float),
+        "load_margin": None if margin is None or not np.isfinite(margin) else float(margin),
+        "simulated": {
+            "q": np.asarray(sim.q, dtype=float),
+            "endpoint": np.asarray(sim.endpoint, dtype=float),
+            "endpoint_error": float(sim.endpoint_error),
+        },
+    }
+
+
+def _solution_text(p: dict, target, force, objective) -> str:
+    lines = [
+        f"solve: end-point ({_fmt(target[0])}, {_fmt(target[1])}) under force "
+        f"({_fmt(force[0])}, {_fmt(force[1])}), objective {objective}",
+        f"  {'seg':>3} {'q [rad]':>12} {'q [deg]':>9} {'tau':>11} {'Delta':>11} "
+        f"{'L_i1^0':>10} {'L_i2^0':>10}",
+    ]
+    for i, (q, t, d, r) in enumerate(
+        zip(p["q"], p["tau"], p["delta"], p["rest_lengths"], strict=True), start=1
+    ):
+        lines.append(
+            f"  {i:>3} {_fmt(q, 8):>12} {_deg(q):>9} {_fmt(t):>11} {_fmt(d):>11} "
+            f"{_fmt(r[0]):>10} {_fmt(r[1]):>10}"
+        )
+    ev = p["hessian_eigenvalues"]
+    margin = p["load_margin"]
+    lines += [
+        f"  end-point {_vec(p['endpoint'], 12)}",
+        f"  stable: smallest Hessian eigenvalue {_fmt(np.min(ev))} > 0",
+        "  load margin: "
+        + ("none (no load factor > 1 loses stability)" if margin is None else f"x{_fmt(margin)}"),
+        f"  simulated from q0: end-point error {_fmt(p['simulated']['endpoint_error'], 3)}",
+    ]
+    return "\n".join(lines)
+
+
+def _cmd_solve(args) -> _Report:
+    from .pipeline import solve
+
+    config = _config(args)
+    arm = _arm(args, config)
+    q0 = cfg.resolve_q0(config, args.q0, arm)
+    force = cfg.resolve_force(config, args.force)
+    objective = cfg.resolve_objective(config, args.objective)
+    sol = solve(arm, (args.x, args.y), force=force, q0=q0, objective=objective, simulate=True)
+    bad = _failure(sol, "solve")
+    if bad is not None:
+        return bad
+    payload = _solution_payload(sol)
+    return _Report(payload, _solution_text(payload, (args.x, args.y), force, objective))
+
+
+# --------------------------------------------------------------------------------------
+# simulate (issue 4)
+
+
+def _cmd_simulate(args) -> _Report:
+    from .statics import simulate
+
+    config = _config(args)
+    r = list(args.rest_lengths)
+    if len(r) % 2:
+        raise invalid(
+            f"--rest-lengths needs an even count (two per segment: L_i1 L_i2), got {len(r)}: {r!r}"
+        )
+    for i, x in enumerate(r):
+        if x <= 0:
+            raise invalid(
+                f"--rest-lengths must be positive, got {x!r} for L{i // 2 + 1}{i % 2 + 1}"
+            )
+    n = len(r) // 2
+    if config is not None and config.n is not None and config.n != n:
+        raise invalid(
+            f"--rest-lengths gives {n} segments ({len(r)} values) but {config.source} "
+            f"describes {config.n}"
+        )
+    arm = _arm(args, config, n_segments=n if config is None or config.segments is None else None)
+    q_start = cfg.resolve_q0(config, args.q_start, arm, flag="--q-start")
+    force = cfg.resolve_force(config, args.force)
+    res = simulate(arm, np.reshape(r, (n, 2)), force=force, q_start=q_start)
+    bad = _failure(res, "simulation")
+    if bad is not None:
+        return bad
+    q = np.asarray(res.q, dtype=float)
+    ev = np.asarray(res.hessian_eigenvalues, dtype=float)
+    payload = {
+        "status": "ok",
+        "q": q,
+        "endpoint": np.asarray(res.endpoint, dtype=float),
+        "stable": bool(res.stable),
+        "hessian_eigenvalues": ev,
+    }
+    text = "\n".join(
+        [
+            f"simulate: {n} segments, force ({_fmt(force[0])}, {_fmt(force[1])}), released from "
+            + ("the straight pose" if q_start is None else _vec(q_start)),
+            "  q = " + _vec(q, 10) + " rad",
+            "    = (" + ", ".join(_deg(x) for x in q) + ") deg",
+            f"  end-point = {_vec(payload['endpoint'], 12)}",
+            f"  {'stable' if payload['stable'] else 'NOT stable'}: "
+            f"Hessian eigenvalues {_vec(ev, 4)}",
+        ]
+    )
+    return _Report(payload, text)
+
+
+# --------------------------------------------------------------------------------------
+# path (issue 4)
+
+
+class _Progress:
+    """Progress of a long path on stderr: a rewritten line on a terminal, else every ~10 %."""
+
+    def __init__(self, label: str, stream=None, enabled: bool = True):
+        self.label = label
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t0 = time.perf_counter()
+        self.last = -1
+
+    def __call__(self, i: int, n: int) -> None:
+        if not self.enabled or n < 20:
+            return
+        done = i + 1 if i < n else n
+        if self.tty:
+            end = "\n" if done >= n else ""
+            print(f"\r{self.label}: {done}/{n}", end=end, file=self.stream, flush=True)
+            return
+        step = max(1, n // 10)
+        if done >= n or done // step != self.last:
+            self.last = done // step
+            dt = time.perf_counter() - self.t0
+            print(f"{self.label}: {done}/{n} ({dt:.1f} s)", file=self.stream, flush=True)
+
+
+def _read_waypoints(path: str) -> np.ndarray:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise invalid(f"--csv: cannot read {path!r}: {exc.strerror or exc}") from None
+    rows = [
+        (lineno, row)
+        for lineno, row in enumerate(csv.reader(text.splitlines()), start=1)
+        if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
+    ]
+    if not rows:
+        raise invalid(f"--csv {path}: no header line (expected columns x,y)")
+    head_line, header = rows[0]
+    names = [c.strip().lower() for c in header]
+    if "x" not in names or "y" not in names:
+        raise invalid(
+            f"--csv {path} line {head_line}: header must name columns x and y, got {header!r}"
+        )
+    ix, iy = names.index("x"), names.index("y")
+    points = []
+    for lineno, row in rows[1:]:
+        xy = []
+        for col, j in (("x", ix), ("y", iy)):
+            cell = row[j].strip() if j < len(row) else ""
+            try:
+                v = float(cell)
+            except ValueError:
+                v = math.nan
+                if cell.lower() not in ("nan", "+nan", "-nan"):
+                    raise invalid(
+                        f"--csv {path} line {lineno}: {col} must be a finite number, got {cell!r}"
+                    ) from None
+            if not math.isfinite(v):
+                raise invalid(
+                    f"--csv {path} line {lineno}: {col} must be a finite number, got {cell!r}"
+                )
+            xy.append(v)
+        points.append(xy)
+    if not points:
+        raise invalid(f"--csv {path}: no waypoints after the header")
+    return np.asarray(points, dtype=float)
+
+
+def _csv_columns(n: int) -> list[str]:
+    cols = ["index", "x", "y", "status"]
+    cols += [f"q{i}" for i in range(1, n + 1)]
+    cols += [f"delta{i}" for i in range(1, n + 1)]
+    cols += [f"L{i}{j}" for i in range(1, n + 1) for j in (1, 2)]
+    cols.append("endpoint_error")
+    return cols
+
+
+def _cell(x) -> str:
+    x = float(x)
+    return repr(x) if math.isfinite(x) else ""
+
+
+def _path_arrays(res, n: int, m: int) -> dict:
+    """Per-waypoint arrays of a path result, whatever their container (PathResult or batch)."""
+    status = np.asarray(res.status, dtype=object).reshape(m)
+    q = np.asarray(res.q, dtype=float).reshape(m, n)
+    delta = np.asarray(res.delta, dtype=float).reshape(m, n)
+    rest = np.asarray(res.rest_lengths, dtype=float).reshape(m, n, 2)
+    sim = getattr(res, "simulated", None)
+    err = getattr(res, "endpoint_error", None)
+    if err is None and sim is not None:
+        err = sim.endpoint_error
+    err = np.asarray(err, dtype=float).reshape(m)
+    return {"status": status, "q": q, "delta": delta, "rest_lengths": rest, "endpoint_error": err}
+
+
+def _write_path_csv(path: Path, targets: np.ndarray, arr: dict, n: int) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(_csv_columns(n))
+        for i, (x, y) in enumerate(targets):
+            ok = arr["status"][i] == OK
+            row = [str(i), _cell(x), _cell(y), str(arr["status"][i])]
+            vals = np.concatenate(
+                [
+                    arr["q"][i],
+                    arr["delta"][i],
+                    arr["rest_lengths"][i].ravel(),
+                    [arr["endpoint_error"][i]],
+                ]
+            )
+            # a failed waypoint has no answer: its numbers are left empty, not made up
+            row += [_cell(v) if ok else "" for v in vals]
+            w.writerow(row)
+
+
+@dataclass
+class _PathRun:
+    targets: np.ndarray
+    arrays: dict
+    summary: dict
+    first_error: tuple[str, str] | None
+
+
+def _run_path(arm, targets, force, q0, objective, out: Path, progress) -> _PathRun:
+    from .pipeline import solve_path
+
+    res = solve_path(
+        arm, targets, force=force, q0=q0, objective=objective, simulate=True, progress=progress
+    )
+    m = len(targets)
+    arr = _path_arrays(res, arm.n, m)
+    _write_path_csv(out, targets, arr, arm.n)
+    ok = arr["status"] == OK
+    failed: dict[str, int] = {}
+    for s in arr["status"][~ok]:
+        failed[str(s)] = failed.get(str(s), 0) + 1
+    errs = arr["endpoint_error"][ok]
+    summary = {
+        "points": m,
+        "solved": int(ok.sum()),
+        "failed": failed,
+        "max_endpoint_error": float(errs.max()) if errs.size else None,
+        "file": str(out),
+    }
+    first = None
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
+        code = str(arr["status"][i])
+        msgs = getattr(res, "messages", None)
+        detail = ""
+        if msgs is not None:
+            detail = str(np.asarray(msgs, dtype=object).reshape(m)[i])
+        elif isinstance(getattr(res, "message", None), str):
+            detail = res.message
+        x, y = targets[i]
+        first = (
+            code,
+            f"waypoint {i} ({x!r}, {y!r}) failed: {code}"
+            + (f": {detail}" if detail else "")
+            + f"; {summary['solved']} of {m} waypoints solved",
+        )
+    return _PathRun(targets, arr, summary, first)
+
+
+def _targets(args) -> np.ndarray:
+    from .pipeline import circle_path, line_path
+
+    if args.line is not None:
+        x0, y0, x1, y1 = args.line
+        return np.asarray(line_path((x0, y0), (x1, y1), args.points), dtype=float)
+    if args.circle is not None:
+        cx, cy, r = args.circle
+        if r <= 0:
+            raise invalid(f"--circle radius must be positive, got {r!r}")
+        return np.asarray(circle_path((cx, cy), r, args.points), dtype=float)
+    return _read_waypoints(args.csv)
+
+
+def _cmd_path(args) -> _Report:
+    config = _config(args)
+    arm = _arm(args, config)
+    q0 = cfg.resolve_q0(config, args.q0, arm)
+    force = cfg.resolve_force(config, args.force)
+    objective = cfg.resolve_objective(config, args.objective)
+    out = Path(args.out)
+    if out.exists() and out.is_dir():
+        raise invalid(f"--out must be a file name, got the folder {args.out!r}")
+    targets = _targets(args)
+    run = _run_path(
+        arm, targets, force, q0, objective, out, _Progress("path", enabled=not args.no_progress)
+    )
+    s = run.summary
+    text = (
+        f"path: {s['points']} waypoints, {s['solved']} solved"
+        + (f", failed {s['failed']}" if s["failed"] else "")
+        + f"; largest end-point error {_fmt(s['max_endpoint_error'], 3)}; wrote {s['file']}"
+    )
+    if run.first_error is None:
+        return _Report({"status": "ok", **s}, text)
+    code, message = run.first_error
+    return _error_report(code, message, extra=s, text=text)
+
+
+# --------------------------------------------------------------------------------------
+# demo (issue 4): the main job
+
+
+def _demo_path(arm, q0, m: int) -> np.ndarray:
+    """An arc of m waypoints from the end-point at q0, upwards around joint 1.
+
+    The arc keeps the distance from joint 1 of the start point and turns by 0.6 rad, which for
+    the paper's arm (reach 5 b) lifts the end-point from about (5.97, -0.10) over (5.4, 2.2).
+    """
+    from .kinematics import endpoint
+
+    p0 = np.asarray(endpoint(arm, np.asarray(q0, dtype=float)), dtype=float)
+    c = np.array([arm.base_offset, 0.0])
+    r = float(np.hypot(*(p0 - c)))
+    phi0 = math.atan2(p0[1] - c[1], p0[0] - c[0])
+    phi = phi0 + np.linspace(0.0, 0.6, m)
+    # a little inside the start radius, so the arm is never stretched to its workspace edge
+    rr = r * (1.0 - 0.05 * np.sin(np.linspace(0.0, math.pi, m)))
+    return np.stack([c[0] + rr * np.cos(phi), c[1] + rr * np.sin(phi)], axis=-1)
+
+
+def _demo_figure(arm, runs: dict, out: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    from .plots import draw_manipulator
+
+    fig, axes = plt.subplots(1, len(runs), figsize=(6.5 * len(runs), 5.2), squeeze=False)
+    for ax, (name, (run, force)) in zip(axes[0], runs.items(), strict=True):
+        arr = run.arrays
+        ok = np.flatnonzero(arr["status"] == OK)
+        picks = (
+            ok[np.linspace(0, len(ok) - 1, min(5, len(ok))).round().astype(int)] if len(ok) else []
+        )
+        for j, i in enumerate(picks):
+            draw_manipulator(
+                ax,
+                arm,
+                arr["q"][i],
+                alpha=0.35 + 0.65 * (j == len(picks) - 1),
+                springs=j == len(picks) - 1,
+                base=j == 0,
+                label="arm along the path" if j == 0 else None,
+            )
+        ax.plot(run.targets[:, 0], run.targets[:, 1], "k--", lw=1.0, label="path (targets)")
+        if np.hypot(*force) > 0:
+            i = picks[-1] if len(picks) else 0
+            from .kinematics import endpoint
+
+            p = endpoint(arm, arr["q"][i])
+            scale = 0.8 / max(np.hypot(*force), 1e-300)
+            ax.annotate(
+                "",
+                xy=(p[0] + scale * force[0], p[1] + scale * force[1]),
+                xytext=(p[0], p[1]),
+                arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 2},
+            )
+        ax.set_title(
+            f"{name}: F = ({force[0]:g}, {force[1]:g}), {len(ok)}/{len(arr['status'])} confirmed"
+        )
+        ax.set_xlabel("x / b")
+        ax.set_ylabel("y / b")
+        ax.legend(loc="lower left", fontsize=8)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+    fig.tight_layout()
+    path = out / "demo_arm_along_path.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _demo_table(run: _PathRun, n: int) -> list[str]:
+    arr = run.arrays
+    head = f"  {'#':>3} {'x':>7} {'y':>7}  " + " ".join(
+        f"{'q' + str(i) + '[deg]':>9}" for i in range(1, n + 1)
+    )
+    head += (
+        "  "
+        + " ".join(f"{'Delta' + str(i):>9}" for i in range(1, n + 1))
+        + f"  {'sim.err':>8}  status"
+    )
+    lines = [head]
+    for i, (x, y) in enumerate(run.targets):
+        ok = arr["status"][i] == OK
+        qs = " ".join(f"{_deg(v) if ok else '-':>9}" for v in arr["q"][i])
+        ds = " ".join(f"{_fmt(v, 4) if ok else '-':>9}" for v in arr["delta"][i])
+        e = _fmt(arr["endpoint_error"][i], 2) if ok else "-"
+        lines.append(f"  {i:>3} {x:7.3f} {y:7.3f}  {qs}  {ds}  {e:>8}  {arr['status'][i]}")
+    return lines
+
+
+def _cmd_demo(args) -> _Report:
+    config = _config(args)
+    arm = _arm(args, config)
+    q0 = cfg.resolve_q0(config, args.q0, arm)
+    if q0 is None:
+        q0 = DEMO_Q0 if arm.n == 3 else tuple(0.1 * (-1) ** (i + 1) for i in range(arm.n))
+    objective = cfg.resolve_objective(config, args.objective)
+    load = cfg.resolve_force(config, args.force)
+    if load == (0.0, 0.0):
+        load = DEMO_FORCE
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise invalid(f"--out must be a folder, got the file {args.out!r}")
+    if not args.no_figures:
+        _need_matplotlib("demo (figures; use --no-figures for the CSV files only)")
+    out.mkdir(parents=True, exist_ok=True)
+    targets = _demo_path(arm, q0, args.points)
+    runs: dict[str, tuple[_PathRun, tuple]] = {}
+    for name, force in (("unloaded", (0.0, 0.0)), ("loaded", tuple(load))):
+        print(f"demo: {name} path, {len(targets)} waypoints ...", file=sys.stderr, flush=True)
+        run = _run_path(
+            arm, targets, force, q0, objective, out / f"path_{name}.csv", _Progress(name)
+        )
+        runs[name] = (run, force)
+    files = [run.summary["file"] for run, _ in runs.values()]
+    if not args.no_figures:
+        from .figures import make_figures
+
+        print("demo: drawing figures ...", file=sys.stderr, flush=True)
+        files.append(str(_demo_figure(arm, runs, out)))
+        files += [str(f) for f in make_figures(out)]
+    cases = [
+        {"name": name, "force": list(force), **run.summary} for name, (run, force) in runs.items()
+    ]
+    all_ok = all(run.first_error is None for run, _ in runs.values())
+    lines = [
+        f"dualtriangle demo: {arm.n}-segment arm, a = {_fmt(arm.segments[0].a1)}, "
+        f"b = {_fmt(arm.segments[0].b1)}, L0 = {_fmt(arm.segments[0].L0)}, q0 = {_vec(q0)} rad, "
+        f"objective {objective}; every waypoint solved from the previous one and confirmed by "
+        "releasing the simulated chain from there"
+    ]
+    for name, (run, force) in runs.items():
+        s = run.summary
+        lines.append("")
+        lines.append(
+            f"{name} (F = ({_fmt(force[0])}, {_fmt(force[1])})): "
+            f"{s['solved']}/{s['points']} confirmed, "
+            f"largest end-point error {_fmt(s['max_endpoint_error'], 3)} b"
+        )
+        lines += _demo_table(run, arm.n)
+    lines.append("")
+    lines.append(f"wrote {len(files)} files to {out}/:")
+    lines += [f"  {Path(f).name}" for f in files]
+    extra = {"out_dir": str(out), "cases": cases, "files": files}
+    if all_ok:
+        lines.append("every waypoint confirmed by simulation")
+        return _Report({"status": "ok", **extra}, "\n".join(lines))
+    name, (run, _) = next((k, v) for k, v in runs.items() if v[0].first_error is not None)
+    code, message = run.first_error
+    return _error_report(code, f"{name} path: {message}", extra=extra, text="\n".join(lines))
+
+
+# --------------------------------------------------------------------------------------
+# Entry point
+
+
+def _wants_json(argv: Sequence[str]) -> bool:
+    head = argv[: argv.index("--")] if "--" in argv else argv
+    return "--json" in head
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 1 no acceptable answer, 2 invalid)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    as_json = _wants_json(argv)
+    parser = build_parser()
+    try:
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help
+            return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+        handler: Callable[[argparse.Namespace], _Report] = args.handler
+        report = handler(args)
+    except _UsageError as exc:
+        report = _error_report("invalid_parameters", exc.message)
+        if not as_json:
+            exc.parser.print_usage(sys.stderr)
+            print(f"{exc.parser.prog}: error: {exc.message}", file=sys.stderr)
+            return 2
+    except DualTriangleError as exc:
+        report = _error_report(exc.code, exc.message)
+    if as_json:
+        sys.stdout.write(_dumps(report.payload) + "\n")
+    elif report.payload.get("status") == "ok":
+        print(report.text)
+    else:
+        # a failed path or demo still prints its table on stdout; the error goes to stderr
+        if report.text and not report.text.startswith("error ["):
+            print(report.text)
+        err = report.payload["error"]
+        print(f"dualtriangle: error [{err['code']}]: {err['message']}", file=sys.stderr)
+    sys.stdout.flush()
+    return report.exit_code

@@ -1,0 +1,379 @@
+"""TOML configuration files for the command line: a manipulator, its start configuration, its load.
+
+The schema is documented by ``examples/arm.toml``. All keys sit at the top level:
+
+- the arm, in one of two forms (not both):
+
+  * uniform symmetric arm: ``n_segments`` (integer >= 1), ``a``, ``b``, ``k``, ``L0``
+    (positive finite numbers); any of them may be left out and then takes the command
+    line's default (3 segments, a = 1.1, b = 1, k = 1, L0 = 0.7, the paper's example);
+  * one table per segment, ``[[segments]]``, each with either the general keys
+    ``a1, b1, a2, b2, k1, k2, L0`` or the symmetric shorthand ``a, b, k, L0`` (all keys of
+    the chosen form are required, the forms cannot be mixed in one table);
+
+- ``q0``: initial configuration, one angle per segment (rad);
+- ``force``: end-point force ``[Fx, Fy]``;
+- ``objective``: ``"sum-abs"``, ``"max-abs"``, ``"min-norm"`` or ``"linearized"``.
+
+Every key is optional; unknown keys are errors. Every error is a
+:class:`~dualtriangle.errors.DualTriangleError` with code ``invalid_parameters`` whose message
+names the file and the key, e.g. ``arm.toml: segments[1].a2 (segment 2) must be a positive
+finite number, got -1`` (array indices count from 0, segment numbers from 1 as in the paper).
+
+Values given on the command line override the file: :func:`resolve_arm`,
+:func:`resolve_segment` and :func:`resolve_q0` take the command-line values (``None`` where a
+flag was not given) and merge them with a :class:`Config`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import invalid
+from .manipulator import Manipulator
+from .segment import Segment
+
+__all__ = [
+    "DEFAULTS",
+    "OBJECTIVES",
+    "Config",
+    "load_config",
+    "parse_config",
+    "resolve_arm",
+    "resolve_force",
+    "resolve_objective",
+    "resolve_q0",
+    "resolve_segment",
+]
+
+#: Defaults of the uniform symmetric arm (the paper's example, b = 1, k = 1), shared with the CLI.
+DEFAULTS = {"n_segments": 3, "a": 1.1, "b": 1.0, "k": 1.0, "L0": 0.7}
+
+#: Redundancy-resolution objectives (issue 3), shared with the CLI.
+OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
+
+_UNIFORM_KEYS = ("n_segments", "a", "b", "k", "L0")
+_TOP_KEYS = (*_UNIFORM_KEYS, "segments", "q0", "force", "objective")
+_GENERAL_KEYS = ("a1", "b1", "a2", "b2", "k1", "k2", "L0")
+_SYMMETRIC_KEYS = ("a", "b", "k", "L0")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated configuration file; ``None`` marks a key the file does not set.
+
+    Attributes
+    ----------
+    source : str
+        The file name, used in messages.
+    n_segments : int or None
+    a, b, k, L0 : float or None
+        Uniform symmetric arm (only when ``segments`` is None).
+    segments : tuple of Segment or None
+        Per-segment tables.
+    q0 : tuple of float or None
+    force : tuple of float or None
+        ``(Fx, Fy)``.
+    objective : str or None
+    """
+
+    source: str = "<config>"
+    n_segments: int | None = None
+    a: float | None = None
+    b: float | None = None
+    k: float | None = None
+    L0: float | None = None
+    segments: tuple[Segment, ...] | None = None
+    q0: tuple[float, ...] | None = None
+    force: tuple[float, float] | None = None
+    objective: str | None = None
+
+    @property
+    def n(self) -> int | None:
+        """Number of segments fixed by the file (``None`` when the file leaves it open)."""
+        if self.segments is not None:
+            return len(self.segments)
+        return self.n_segments
+
+
+def _is_number(value) -> bool:
+    # TOML integers and floats; bool is an int subclass but not a number here.
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _positive(where: str, key: str, value) -> float:
+    if not _is_number(value) or not math.isfinite(value) or value <= 0:
+        raise invalid(f"{where}{key} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def _finite_list(where: str, key: str, value, length: int | None = None) -> tuple[float, ...]:
+    if not isinstance(value, list):
+        raise invalid(f"{where}{key} must be an array of numbers, got {value!r}")
+    for i, x in enumerate(value):
+        if not _is_number(x) or not math.isfinite(x):
+            raise invalid(f"{where}{key}[{i}] must be a finite number, got {x!r}")
+    if length is not None and len(value) != length:
+        raise invalid(f"{where}{key} must have {length} entries, got {len(value)}: {value!r}")
+    return tuple(float(x) for x in value)
+
+
+def _segment(where: str, i: int, table) -> Segment:
+    name = f"segments[{i}]"
+    label = f"{name} (segment {i + 1})"
+    if not isinstance(table, Mapping):
+        raise invalid(f"{where}{label} must be a table, got {table!r}")
+    keys = set(table)
+    allowed = set(_GENERAL_KEYS) | set(_SYMMETRIC_KEYS)
+    for key in table:
+        if key not in allowed:
+            raise invalid(
+                f"{where}unknown key {name}.{key}; a segment table takes either "
+                f"{', '.join(_GENERAL_KEYS)} or {', '.join(_SYMMETRIC_KEYS)}"
+            )
+    general = keys & (set(_GENERAL_KEYS) - {"L0"})
+    symmetric = keys & (set(_SYMMETRIC_KEYS) - {"L0"})
+    if general and symmetric:
+        raise invalid(
+            f"{where}{label} mixes the symmetric keys ({', '.join(sorted(symmetric))}) with the "
+            f"general keys ({', '.join(sorted(general))}); use one form"
+        )
+    form = _SYMMETRIC_KEYS if symmetric else _GENERAL_KEYS
+    for key in form:
+        if key not in table:
+            raise invalid(f"{where}{label} is missing {name}.{key} (required: {', '.join(form)})")
+    v = {key: _positive(where, f"{name}.{key}", table[key]) for key in form}
+    if symmetric:
+        return Segment.symmetric(a=v["a"], b=v["b"], k=v["k"], L0=v["L0"])
+    return Segment(**v)
+
+
+def parse_config(data: Mapping, source: str = "<config>") -> Config:
+    """Validate a parsed TOML document.
+
+    Parameters
+    ----------
+    data : mapping
+        The document (as returned by :func:`tomllib.loads`).
+    source : str
+        Name used in messages.
+
+    Returns
+    -------
+    Config
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters``, the message naming the bad key and value.
+    """
+    where = f"{source}: "
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise invalid(f"{where}unknown key {key!r} (allowed keys: {', '.join(_TOP_KEYS)})")
+    out: dict = {"source": source}
+    if "segments" in data:
+        clash = [key for key in _UNIFORM_KEYS if key in data]
+        if clash:
+            raise invalid(
+                f"{where}segments cannot be combined with {', '.join(clash)}: give either a "
+                "uniform arm (n_segments, a, b, k, L0) or one [[segments]] table per segment"
+            )
+        segs = data["segments"]
+        if not isinstance(segs, list) or not segs:
+            raise invalid(f"{where}segments must be a non-empty array of tables, got {segs!r}")
+        out["segments"] = tuple(_segment(where, i, t) for i, t in enumerate(segs))
+    else:
+        if "n_segments" in data:
+            n = data["n_segments"]
+            if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+                raise invalid(f"{where}n_segments must be an integer >= 1, got {n!r}")
+            out["n_segments"] = n
+        for key in ("a", "b", "k", "L0"):
+            if key in data:
+                out[key] = _positive(where, key, data[key])
+    cfg_n = len(out["segments"]) if "segments" in out else out.get("n_segments")
+    if "q0" in data:
+        out["q0"] = _finite_list(where, "q0", data["q0"])
+        if cfg_n is not None and len(out["q0"]) != cfg_n:
+            raise invalid(
+                f"{where}q0 must have {cfg_n} angles (one per segment), got "
+                f"{len(out['q0'])}: {data['q0']!r}"
+            )
+        if not out["q0"]:
+            raise invalid(f"{where}q0 must not be empty")
+    if "force" in data:
+        out["force"] = _finite_list(where, "force", data["force"], 2)
+    if "objective" in data:
+        obj = data["objective"]
+        if obj not in OBJECTIVES:
+            raise invalid(f"{where}objective must be one of {', '.join(OBJECTIVES)}, got {obj!r}")
+        out["objective"] = obj
+    return Config(**out)
+
+
+def load_config(path) -> Config:
+    """Read and validate a TOML configuration file.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` when the file cannot be read, is not TOML, or fails validation.
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise invalid(f"--config: cannot read {str(p)!r}: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise invalid(f"{p.name}: not UTF-8 text ({exc.reason})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise invalid(f"{p.name}: not valid TOML: {exc}") from None
+    return parse_config(data, source=p.name)
+
+
+# --------------------------------------------------------------------------------------
+# Merging the file with the command line (flags win)
+
+
+def _flag_check(name: str, value) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise invalid(f"{name} must be a positive finite number, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise invalid(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def _reject_flags_for_segments(config: Config, flags: Mapping[str, object]) -> None:
+    given = [name for name, value in flags.items() if value is not None]
+    if given:
+        raise invalid(
+            f"{', '.join(given)} cannot override the per-segment [[segments]] tables of "
+            f"{config.source}; edit the file or drop the flag"
+        )
+
+
+def resolve_arm(
+    config: Config | None,
+    *,
+    n_segments: int | None = None,
+    a: float | None = None,
+    b: float | None = None,
+    k: float | None = None,
+    L0: float | None = None,
+) -> Manipulator:
+    """The manipulator of the command line: flags (``--segments --a --b --k --L0``) over the file
+    over :data:`DEFAULTS`.
+
+    With per-segment tables in the file, the segment flags cannot apply and are an error; a
+    ``--segments`` equal to the number of tables is accepted.
+    """
+    if config is not None and config.segments is not None:
+        n = len(config.segments)
+        if n_segments is not None and n_segments != n:
+            raise invalid(
+                f"--segments {n_segments} contradicts the {n} [[segments]] tables of "
+                f"{config.source}"
+            )
+        _reject_flags_for_segments(config, {"--a": a, "--b": b, "--k": k, "--L0": L0})
+        return Manipulator(segments=config.segments)
+    merged = dict(DEFAULTS)
+    if config is not None:
+        for key in _UNIFORM_KEYS:
+            value = getattr(config, key)
+            if value is not None:
+                merged[key] = value
+    for key, flag, value in (
+        ("n_segments", "--segments", n_segments),
+        ("a", "--a", a),
+        ("b", "--b", b),
+        ("k", "--k", k),
+        ("L0", "--L0", L0),
+    ):
+        if value is None:
+            continue
+        if key == "n_segments":
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise invalid(f"--segments must be an integer >= 1, got {value!r}")
+            merged[key] = value
+        else:
+            merged[key] = _flag_check(flag, value)
+    return Manipulator.symmetric(**merged)
+
+
+def resolve_segment(
+    config: Config | None,
+    *,
+    index: int | None = None,
+    a: float | None = None,
+    b: float | None = None,
+    k: float | None = None,
+    L0: float | None = None,
+) -> Segment:
+    """The single segment of ``control-law`` / ``equilibria``: flags over the file over defaults.
+
+    Parameters
+    ----------
+    index : int, optional
+        1-based segment number (``--segment``) for a file with per-segment tables (default 1);
+        for a uniform arm every segment is the same and only 1..n_segments is accepted.
+    """
+    if config is not None and config.segments is not None:
+        _reject_flags_for_segments(config, {"--a": a, "--b": b, "--k": k, "--L0": L0})
+        n = len(config.segments)
+        i = 1 if index is None else index
+        if not 1 <= i <= n:
+            raise invalid(f"--segment must be between 1 and {n} for {config.source}, got {i}")
+        return config.segments[i - 1]
+    arm = resolve_arm(config, a=a, b=b, k=k, L0=L0)
+    if index is not None:
+        n = config.n_segments if config is not None and config.n_segments is not None else None
+        if index < 1 or (n is not None and index > n):
+            limit = f"between 1 and {n}" if n is not None else ">= 1"
+            raise invalid(f"--segment must be {limit}, got {index}")
+    return arm.segments[0]
+
+
+def resolve_q0(config: Config | None, q0, arm: Manipulator, *, flag: str = "--q0"):
+    """Initial configuration: the flag, else the file's ``q0``, else ``None`` (the solver's default,
+    the straight pose). The length must match the arm."""
+    if q0 is not None:
+        values = tuple(float(x) for x in q0)
+        if len(values) != arm.n:
+            raise invalid(
+                f"{flag} must have {arm.n} angle{'s' if arm.n != 1 else ''} (one per segment), "
+                f"got {len(values)}: {list(values)!r}"
+            )
+        return values
+    if config is not None and config.q0 is not None:
+        if len(config.q0) != arm.n:
+            raise invalid(
+                f"{config.source}: q0 has {len(config.q0)} angles but the arm has {arm.n} "
+                f"segments: {list(config.q0)!r}"
+            )
+        return config.q0
+    return None
+
+
+def resolve_force(config: Config | None, force) -> tuple[float, float]:
+    """End-point force: the flag, else the file's ``force``, else ``(0, 0)``."""
+    if force is not None:
+        return (float(force[0]), float(force[1]))
+    if config is not None and config.force is not None:
+        return config.force
+    return (0.0, 0.0)
+
+
+def resolve_objective(config: Config | None, objective: str | None) -> str:
+    """Objective: the flag, else the file's ``objective``, else ``"min-norm"``."""
+    if objective is not None:
+        return objective
+    if config is not None and config.objective is not None:
+        return config.objective
+    return "min-norm"
