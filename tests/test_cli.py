@@ -458,6 +458,48 @@ def test_simulate_with_config(capsys, tmp_path):
 
 
 # --------------------------------------------------------------------------------------
+# figures
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def test_figures_writes_png_files(capsys, tmp_path):
+    code, obj, err = run(capsys, "figures", "--out", tmp_path / "figs", "--only", "2", "fig3")
+    assert code == 0 and set(obj) == {"status", "files"} and obj["status"] == "ok"
+    names = [Path(f).name for f in obj["files"]]
+    assert [n[:5] for n in names] == ["fig2_", "fig3_"]
+    for f in obj["files"]:
+        data = Path(f).read_bytes()
+        assert data[:8] == PNG_MAGIC and len(data) > 10_000
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == sorted(names)
+    assert "wrote" in err  # progress goes to stderr, stdout holds only the JSON
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--only", "fig9"], "--only: unknown figure 'fig9'"),
+        (["--a", "2"], "takes no segment parameters"),
+    ],
+)
+def test_figures_bad_requests(capsys, tmp_path, argv, needle):
+    code, obj, _ = run(capsys, "figures", "--out", tmp_path, *argv)
+    assert_error(code, obj, "invalid_parameters")
+    assert needle in obj["error"]["message"]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_figures_without_matplotlib_is_a_clear_error(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # makes `import matplotlib` fail
+    code, obj, _ = run(capsys, "figures", "--out", tmp_path / "figs")
+    assert_error(code, obj, "invalid_parameters")
+    assert (
+        "matplotlib" in obj["error"]["message"] and "dualtriangle[plot]" in obj["error"]["message"]
+    )
+    assert not (tmp_path / "figs").exists()
+
+
+# --------------------------------------------------------------------------------------
 # entry points
 
 

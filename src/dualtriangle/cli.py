@@ -523,18 +523,27 @@ def _reject_unused(args, names: Sequence[str], command: str) -> None:
     given = [f"--{n}" for n in names if getattr(args, n, None) is not None]
     if given:
         raise invalid(
-            f"{command} draws the paper's fixed parameter sets; {', '.join(given)} not used"
+            f"{command} draws the paper's own parameter sets and takes no segment parameters "
+            f"or --config; got {', '.join(given)}"
         )
 
 
 def _cmd_figures(args) -> _Report:
     _reject_unused(args, ("a", "b", "k", "L0", "config"), "figures")
     _need_matplotlib("figures")
-    from .figures import make_figures
+    from .figures import FIGURE_NAMES, make_figures
 
     which = None
     if args.only is not None:
-        which = [int(w) if w.isdigit() else w for w in args.only]
+        numbers = sorted({name[3:].split("_")[0] for name in FIGURE_NAMES})
+        which = []
+        for w in args.only:
+            if w not in FIGURE_NAMES and w not in numbers:
+                raise invalid(
+                    f"--only: unknown figure {w!r}; choose from {', '.join(FIGURE_NAMES)} "
+                    f"or a number {', '.join(numbers)}"
+                )
+            which.append(int(w) if w.isdigit() else w)
 
     def progress(path):
         print(f"figures: wrote {path}", file=sys.stderr, flush=True)
