@@ -1,0 +1,670 @@
+"""The control pipeline under load, confirmed by simulation, and paths (paper Sec. III, issue 4).
+
+:func:`solve` answers "put the end-point here, under this load: which spring rest lengths, and
+do they work?" in the paper's order (Sec. III, the loaded algorithm):
+
+1. the configuration q by redundancy resolution under the joint limits alone
+   (:func:`redundancy.ik`, objectives (a), (b), (c) or the linearised step of eq. 16);
+2. the joint torques of the end-point force, ``tau = J(q)^T F``;
+3. for each segment the control input ``Delta_i`` from the loaded control law (eq. 5, sign
+   corrected) with ``M_ext = tau_i``, and the 2n rest lengths ``L_i1^0 = L0 - Delta_i``,
+   ``L_i2^0 = L0 + Delta_i``;
+
+then checks what the paper only asserts ("such algorism can ensure the stable configurations"):
+the whole loaded chain must be stable (Hessian of the total potential positive definite, see
+:mod:`loads`), and the forward statics simulator (:func:`statics.simulate`), released from q0
+(where the arm is before the move) with these rest lengths and this force, must settle with
+its end-point on the target. A configuration that fails a check is reported as the error; the
+pipeline never quietly picks another configuration.
+
+Checks run in this order and the first that applies is reported: input validation (raises
+:class:`DualTriangleError`), eq. (2) for the parameters (``unstable_parameters``), q0 within the
+limits (``joint_limits``), reachability and limits (``unreachable`` / ``joint_limits`` from
+``ik``), singular Jacobian (``singular_jacobian``, linearised step), rest lengths
+(``singular_control``, ``nonpositive_rest_length``), whole-chain stability
+(``unstable_configuration``), simulation (``simulation_mismatch``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import loads, statics
+from .errors import OK, as_finite_array, check_positive_finite, invalid
+from .manipulator import Manipulator
+from .redundancy import IKResult, ik
+from .segment import satisfies_monotonicity
+
+__all__ = [
+    "OBJECTIVES",
+    "SIMULATION_TOLERANCE",
+    "PathResult",
+    "Simulated",
+    "SolveResult",
+    "circle_path",
+    "line_path",
+    "solve",
+    "solve_path",
+]
+
+#: Redundancy-resolution objectives accepted by :func:`solve` (see :func:`redundancy.ik`).
+OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
+
+#: A simulated end-point farther than this from where the pipeline put it (in units of b of
+#: the first segment) is ``simulation_mismatch``.
+SIMULATION_TOLERANCE = 1e-8
+
+
+@dataclass(frozen=True)
+class Simulated:
+    """The simulation check of a solution.
+
+    Attributes
+    ----------
+    q : ndarray, shape (..., n)
+        Equilibrium the simulator settled into, released from q0 with the computed rest
+        lengths and the force (or where it stopped, when it hit a joint limit).
+    endpoint : ndarray, shape (..., 2)
+        Its end-point.
+    endpoint_error : float or ndarray, shape (...)
+        Distance of that end-point from the target (for ``linearized``: from where its step
+        lands, the IK end-point). In a batch, NaN for targets that failed before the
+        simulation (their ``status`` says why).
+    """
+
+    q: np.ndarray
+    endpoint: np.ndarray
+    endpoint_error: object
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """Result of :func:`solve`; field names are the JSON keys of ``dualtriangle solve``.
+
+    A single target gives 1-D arrays / scalars, ``status`` a str and ``success`` a bool; a batch
+    of N targets gives arrays with a leading N axis, ``status`` an object array of str and
+    ``success`` a bool array. Numbers that a failed target does not have are NaN, and its
+    ``status`` says why.
+
+    Attributes
+    ----------
+    q : ndarray, shape (..., n)
+        Configuration from the redundancy resolution (for failures from ``ik``, whatever it
+        returned, possibly NaN).
+    tau : ndarray, shape (..., n)
+        Joint torques ``J(q)^T F``.
+    delta : ndarray, shape (..., n)
+        Control inputs ``Delta_i`` (eq. 5, sign corrected, ``M_ext = tau_i``).
+    rest_lengths : ndarray, shape (..., n, 2)
+        ``(L0 - Delta_i, L0 + Delta_i)`` for every segment.
+    endpoint : ndarray, shape (..., 2)
+        ``p(q)`` (for ``linearized``, where its step lands).
+    stable : bool or ndarray of bool
+        Hessian of the total potential positive definite (False where not evaluated).
+    hessian_eigenvalues : ndarray, shape (..., n)
+        Its eigenvalues, ascending (NaN where not evaluated: before the rest lengths were
+        found acceptable).
+    load_margin : float or None, or ndarray of float
+        :func:`loads.load_margin` of the solution (computed once the configuration is stable):
+        the first factor > 1 on the force at which stability is lost or a rest length reaches
+        zero. Single target: a float, or None for "never" (always for a zero force) and where
+        not evaluated. Batch: a float array, NaN meaning "never" or not evaluated (``status``
+        tells which: it is evaluated for ``ok`` and ``simulation_mismatch``).
+    simulated : Simulated or None
+        The simulation check; None when ``simulate=False`` and, for a single target, when an
+        earlier check failed.
+    objective : str
+        The redundancy-resolution objective.
+    success : bool or ndarray of bool
+    status : str or ndarray of str
+    message : str
+        Explanation of the (first) failure, empty on success.
+    target : ndarray, shape (..., 2)
+    force : ndarray, shape (..., 2)
+    q0 : ndarray, shape (n,)
+        The request.
+    """
+
+    q: np.ndarray
+    tau: np.ndarray
+    delta: np.ndarray
+    rest_lengths: np.ndarray
+    endpoint: np.ndarray
+    stable: object
+    hessian_eigenvalues: np.ndarray
+    load_margin: object
+    simulated: Simulated | None
+    objective: str
+    success: object
+    status: object
+    message: str
+    target: np.ndarray
+    force: np.ndarray
+    q0: np.ndarray
+
+
+# --------------------------------------------------------------------------------------
+# validation
+
+
+def _check_arm(arm):
+    if not isinstance(arm, Manipulator):
+        raise invalid(f"arm must be a Manipulator, got {arm!r}")
+
+
+def _check_objective(objective):
+    if not isinstance(objective, str) or objective not in OBJECTIVES:
+        raise invalid(f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+
+
+def _check_q0(arm, q0):
+    if q0 is None:
+        return arm.straight_pose()
+    q = arm.check_q("q0", q0)
+    if q.shape != (arm.n,):
+        raise invalid(f"q0 must be one configuration of {arm.n} joint angles, got shape {q.shape}")
+    return q
+
+
+def _check_targets(target):
+    t = as_finite_array("target", target, shape_tail=(2,))
+    if t.ndim > 2:
+        raise invalid(f"target must have shape (2,) or (N, 2), got shape {t.shape}")
+    return t
+
+
+def _check_force(force, batch_shape):
+    F = as_finite_array("force", force, shape_tail=(2,))
+    try:
+        return np.broadcast_to(F, (*batch_shape, 2)).copy()
+    except ValueError:
+        raise invalid(
+            f"force must have shape (2,) or one force per target {(*batch_shape, 2)}, "
+            f"got shape {F.shape}"
+        ) from None
+
+
+# --------------------------------------------------------------------------------------
+# the pipeline
+
+
+def solve(
+    arm: Manipulator,
+    target,
+    force=(0.0, 0.0),
+    q0=None,
+    objective: str = "min-norm",
+    simulate: bool = True,
+) -> SolveResult:
+    """Control inputs that put the end-point on the target under an end-point load.
+
+    Parameters
+    ----------
+    arm : Manipulator
+    target : array_like, shape (2,) or (N, 2)
+        Desired end-point(s) (units of b).
+    force : array_like, shape (2,) or (N, 2)
+        End-point force ``(Fx, Fy)`` (units of k b), one for all targets or one per target.
+    q0 : array_like, shape (n,), optional
+        Configuration before the move (rad); default the straight pose. The redundancy
+        resolution minimises the motion from it, and the simulator is released from it.
+    objective : {"min-norm", "sum-abs", "max-abs", "linearized"}
+        Redundancy-resolution objective (see :func:`redundancy.ik`).
+    simulate : bool
+        Confirm every solution with :func:`statics.simulate` (default True).
+
+    Returns
+    -------
+    SolveResult
+        See the class for the fields; a batch never raises per target.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for bad input (non-finite or ill-shaped target, force or q0, an
+        unknown objective).
+
+    Notes
+    -----
+    Everything but the simulator is vectorised over the targets; the simulator runs once per
+    target that passed the other checks (about 10-20 ms each for the paper's arm).
+    """
+    _check_arm(arm)
+    _check_objective(objective)
+    if not isinstance(simulate, (bool, np.bool_)):
+        raise invalid(f"simulate must be True or False, got {simulate!r}")
+    t = _check_targets(target)
+    single = t.ndim == 1
+    T = t.reshape(-1, 2)
+    N, n = T.shape[0], arm.n
+    F = _check_force(force, t.shape[:-1]).reshape(N, 2)
+    q0 = _check_q0(arm, q0)
+
+    nan_n = np.full((N, n), np.nan)
+    q = nan_n.copy()
+    tau = nan_n.copy()
+    delta = nan_n.copy()
+    rest = np.full((N, n, 2), np.nan)
+    p = np.full((N, 2), np.nan)
+    stable = np.zeros(N, dtype=bool)
+    eig = nan_n.copy()
+    margin = np.full(N, np.nan)
+    sim_q = nan_n.copy()
+    sim_p = np.full((N, 2), np.nan)
+    sim_err = np.full(N, np.nan)
+    status = np.full(N, OK, dtype=object)
+    messages = np.full(N, "", dtype=object)
+    ran_sim = np.zeros(N, dtype=bool)
+
+    def fail(mask, code, msg):
+        """Record ``code`` for the still-ok targets in mask (the first failure wins)."""
+        mask = mask & (status == OK)
+        status[mask] = code
+        if callable(msg):
+            for i in np.flatnonzero(mask):
+                messages[i] = msg(i)
+        else:
+            messages[mask] = msg
+        return status == OK
+
+    # eq. (2): parameters that make a segment two-mode at q = 0 are refused outright
+    bad_seg = [i for i, s in enumerate(arm.segments) if not satisfies_monotonicity(s)]
+    if bad_seg:
+        s = arm.segments[bad_seg[0]]
+        fail(
+            np.ones(N, dtype=bool),
+            "unstable_parameters",
+            f"segment {bad_seg[0] + 1} fails the monotonicity condition (eq. 2): "
+            f"stiffness at q = 0 with rest lengths L0 = {s.L0!r} is not positive "
+            f"(L0 must exceed 2b(1 - (a/b)^2) for a symmetric segment)",
+        )
+
+    # q0 within the limits
+    if not bool(arm.within_limits(q0)):
+        i = int(np.argmax(np.abs(q0) >= arm.joint_limits))
+        fail(
+            np.ones(N, dtype=bool),
+            "joint_limits",
+            f"q0[{i}] = {float(q0[i])!r} rad is at or beyond the joint limit "
+            f"{float(arm.joint_limits[i])!r} rad",
+        )
+
+    ok = status == OK
+    if np.any(ok):
+        # 1) redundancy resolution (vectorised over the batch)
+        res: IKResult = ik(arm, T[ok], q0=q0, objective=objective)
+        idx = np.flatnonzero(ok)
+        q[idx] = np.asarray(res.q, dtype=float).reshape(-1, n)
+        p[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
+        ik_status = np.asarray(res.status, dtype=object).reshape(-1)
+        ik_bad = ik_status != OK
+        for k, j in enumerate(np.flatnonzero(ik_bad)):
+            i = idx[j]
+            status[i] = str(ik_status[j])
+            # ik explains its first failure; the others get their code
+            messages[i] = str(res.message) if k == 0 else f"{status[i]} (redundancy.ik)"
+        ok = status == OK
+
+    if np.any(ok):
+        # 2) joint torques; 3) control inputs with m_ext = tau_i
+        qo, Fo = q[ok], F[ok]
+        tau[ok] = loads.joint_torques(arm, qo, Fo)
+        ci = loads.control_inputs(arm, qo, tau[ok])
+        delta[ok] = ci.delta
+        rest[ok] = ci.rest_lengths
+        ci_status = np.asarray(ci.status, dtype=object).reshape(-1)
+        idx = np.flatnonzero(ok)
+        for j in np.flatnonzero(ci_status != OK):
+            i = idx[j]
+            status[i] = str(ci_status[j])
+            messages[i] = _control_message(arm, ci.segment_status[j], qo[j], tau[i], rest[i])
+        ok = status == OK
+
+    if np.any(ok):
+        # whole-chain stability (the Hessian of the total potential, not the segments alone)
+        H = loads.potential_hessian(arm, q[ok], rest[ok], F[ok])
+        w = loads.hessian_eigenvalues(H)
+        eig[ok] = w
+        stable[ok] = w[:, 0] > 0.0
+        ok = fail(
+            ok & ~stable,
+            "unstable_configuration",
+            lambda i: (
+                f"the loaded chain is unstable at q = {q[i].tolist()!r}: smallest Hessian "
+                f"eigenvalue {float(eig[i, 0])!r} <= 0 (force {F[i].tolist()!r})"
+            ),
+        )
+
+    if np.any(ok):
+        m = loads.load_margin(arm, q[ok], F[ok])
+        margin[ok] = m
+
+    # simulation check, released from q0 with the computed rest lengths and force
+    if simulate and np.any(ok):
+        b = arm.segments[0].b1
+        # the reference is the target, or for the linearised step where that step lands
+        ref = p if objective == "linearized" else T
+        for i in np.flatnonzero(ok):
+            sim = statics.simulate(arm, rest[i], F[i], q0)
+            ran_sim[i] = True
+            sim_q[i] = sim.q
+            sim_p[i] = sim.endpoint
+            sim_err[i] = float(np.hypot(*(sim.endpoint - ref[i])))
+            if not sim.success:
+                status[i] = "simulation_mismatch"
+                messages[i] = (
+                    f"the simulator released from q0 did not confirm the solution: {sim.message}"
+                )
+            elif not sim_err[i] <= SIMULATION_TOLERANCE * b:
+                status[i] = "simulation_mismatch"
+                messages[i] = (
+                    f"released from q0 = {q0.tolist()!r} the chain settles at "
+                    f"q = {sim.q.tolist()!r}, "
+                    f"end-point {sim.endpoint.tolist()!r}, {float(sim_err[i])!r} b from "
+                    f"{'where the step lands' if objective == 'linearized' else 'the target'} "
+                    f"(tolerance {SIMULATION_TOLERANCE * b!r}): another equilibrium"
+                    + ("" if sim.stable else " (unstable)")
+                )
+
+    success = status == OK
+    first = np.flatnonzero(~success)
+    if single:
+        i = 0
+        sim_obj = None
+        if simulate and ran_sim[0]:
+            sim_obj = Simulated(q=sim_q[0], endpoint=sim_p[0], endpoint_error=float(sim_err[0]))
+        mg = margin[0]
+        return SolveResult(
+            q=q[0],
+            tau=tau[0],
+            delta=delta[0],
+            rest_lengths=rest[0],
+            endpoint=p[0],
+            stable=bool(stable[0]),
+            hessian_eigenvalues=eig[0],
+            load_margin=None if not math.isfinite(mg) else float(mg),
+            simulated=sim_obj,
+            objective=objective,
+            success=bool(success[i]),
+            status=str(status[i]),
+            message=str(messages[i]),
+            target=T[0],
+            force=F[0],
+            q0=q0,
+        )
+    message = ""
+    if first.size:
+        i = int(first[0])
+        message = f"target {i} {T[i].tolist()!r}: {status[i]}: {messages[i]}"
+        if first.size > 1:
+            message += f" ({first.size} of {N} targets failed)"
+    return SolveResult(
+        q=q,
+        tau=tau,
+        delta=delta,
+        rest_lengths=rest,
+        endpoint=p,
+        stable=stable,
+        hessian_eigenvalues=eig,
+        load_margin=margin,
+        simulated=Simulated(q=sim_q, endpoint=sim_p, endpoint_error=sim_err) if simulate else None,
+        objective=objective,
+        success=success,
+        status=status,
+        message=message,
+        target=T,
+        force=F,
+        q0=q0,
+    )
+
+
+def _control_message(arm, seg_status, q, tau, rest):
+    for code in ("joint_limits", "singular_control", "nonpositive_rest_length"):
+        hit = np.flatnonzero(np.asarray(seg_status, dtype=object) == code)
+        if hit.size:
+            i = int(hit[0])
+            if code == "joint_limits":
+                return f"segment {i + 1}: q = {float(q[i])!r} rad is at or beyond its joint limit"
+            if code == "singular_control":
+                return (
+                    f"segment {i + 1}: dM/dDelta = 0 at q = {float(q[i])!r} rad, "
+                    "Delta cannot hold the angle"
+                )
+            return (
+                f"segment {i + 1}: rest lengths {rest[i].tolist()!r} (q = {float(q[i])!r} rad, "
+                f"tau = {float(tau[i])!r}) are not all positive"
+            )
+    return ""
+
+
+# --------------------------------------------------------------------------------------
+# paths
+
+
+def line_path(p0, p1, n_points: int) -> np.ndarray:
+    """``n_points`` equally spaced targets on the segment from p0 to p1, both ends included.
+
+    Returns
+    -------
+    targets : ndarray, shape (n_points, 2)
+    """
+    a = as_finite_array("p0", p0, shape_tail=(2,))
+    b = as_finite_array("p1", p1, shape_tail=(2,))
+    if a.shape != (2,) or b.shape != (2,):
+        raise invalid(f"p0 and p1 must be points (x, y), got shapes {a.shape} and {b.shape}")
+    m = _count("n_points", n_points, 2)
+    s = np.linspace(0.0, 1.0, m)[:, None]
+    return (1.0 - s) * a + s * b
+
+
+def circle_path(center, radius, n_points: int, *, start_angle: float = 0.0) -> np.ndarray:
+    """``n_points`` targets around a circle, counter-clockwise from ``start_angle`` (rad).
+
+    The path is closed: the last point is the first again (``theta_k = start + 2 pi k /
+    (n_points - 1)``), so the arm ends where it started.
+
+    Returns
+    -------
+    targets : ndarray, shape (n_points, 2)
+    """
+    c = as_finite_array("center", center, shape_tail=(2,))
+    if c.shape != (2,):
+        raise invalid(f"center must be a point (x, y), got shape {c.shape}")
+    r = check_positive_finite("radius", radius)
+    a0 = as_finite_array("start_angle", start_angle)
+    if a0.ndim:
+        raise invalid(f"start_angle must be a number, got {start_angle!r}")
+    m = _count("n_points", n_points, 2)
+    th = float(a0) + 2.0 * np.pi * np.arange(m) / (m - 1)
+    pts = c + r * np.stack([np.cos(th), np.sin(th)], axis=-1)
+    pts[-1] = pts[0]  # closed exactly
+    return pts
+
+
+def _count(name, v, lo):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+        raise invalid(f"{name} must be an integer >= {lo}, got {v!r}")
+    return int(v)
+
+
+@dataclass(frozen=True)
+class PathResult:
+    """Result of :func:`solve_path`: per-waypoint arrays (leading axis N) and summary counts.
+
+    Attributes
+    ----------
+    targets : ndarray, shape (N, 2)
+    q0 : ndarray, shape (N, n)
+        The configuration each waypoint was solved from (and the simulator released from):
+        the previous successful waypoint's q, the given q0 for the first.
+    q, tau, delta : ndarray, shape (N, n)
+    rest_lengths : ndarray, shape (N, n, 2)
+    endpoint : ndarray, shape (N, 2)
+    stable : ndarray of bool, shape (N,)
+    hessian_eigenvalues : ndarray, shape (N, n)
+    load_margin : ndarray, shape (N,)
+        NaN meaning "never" or not evaluated (as in a batch :class:`SolveResult`).
+    simulated_q : ndarray, shape (N, n)
+    endpoint_error : ndarray, shape (N,)
+        Simulated end-point error; NaN where not simulated.
+    status : ndarray of str, shape (N,)
+    success : ndarray of bool, shape (N,)
+    messages : ndarray of str, shape (N,)
+    objective : str
+    n_solved, n_failed : int
+    failures : dict
+        Failure count by status code.
+    max_endpoint_error : float or None
+        Largest simulated end-point error over the solved waypoints.
+    message : str
+        The first failure, empty when every waypoint is solved.
+    """
+
+    targets: np.ndarray
+    q0: np.ndarray
+    q: np.ndarray
+    tau: np.ndarray
+    delta: np.ndarray
+    rest_lengths: np.ndarray
+    endpoint: np.ndarray
+    stable: np.ndarray
+    hessian_eigenvalues: np.ndarray
+    load_margin: np.ndarray
+    simulated_q: np.ndarray
+    endpoint_error: np.ndarray
+    status: np.ndarray
+    success: np.ndarray
+    messages: np.ndarray
+    objective: str
+    n_solved: int
+    n_failed: int
+    failures: dict
+    max_endpoint_error: float | None
+    message: str
+
+    @property
+    def all_success(self) -> bool:
+        """Every waypoint solved and confirmed."""
+        return self.n_failed == 0
+
+
+def _progress_callback(progress, total):
+    if progress is None or progress is False:
+        return None, None
+    if callable(progress):
+        return progress, None
+    if progress is True:
+        try:  # optional: tqdm is not a dependency
+            from tqdm import tqdm
+        except ImportError:
+            return None, None
+        bar = tqdm(total=total, unit="waypoint")
+        return (lambda i, n: bar.update(1)), bar
+    raise invalid(f"progress must be None, True or a callable (i, n), got {progress!r}")
+
+
+def solve_path(
+    arm: Manipulator,
+    targets,
+    force=(0.0, 0.0),
+    q0=None,
+    objective: str = "min-norm",
+    simulate: bool = True,
+    progress: Callable[[int, int], None] | bool | None = None,
+) -> PathResult:
+    """Solve a sequence of targets, each from the previous waypoint's configuration.
+
+    Waypoint k is solved by :func:`solve` with ``q0`` the configuration of the last waypoint
+    before it that succeeded (the given q0 for the first, and until one succeeds), so the arm
+    moves the least from where it is; each is confirmed by the simulator released from that q0.
+
+    Parameters
+    ----------
+    arm : Manipulator
+    targets : array_like, shape (N, 2)
+    force : array_like, shape (2,) or (N, 2)
+        One force for the whole path or one per waypoint.
+    q0 : array_like, shape (n,), optional
+        Configuration before the first waypoint; default the straight pose.
+    objective : str
+    simulate : bool
+    progress : callable, True or None
+        ``progress(i, n)`` is called after waypoint i (0-based) of n; True shows a tqdm bar if
+        tqdm is installed (it is optional) and nothing otherwise.
+
+    Returns
+    -------
+    PathResult
+    """
+    _check_arm(arm)
+    _check_objective(objective)
+    t = as_finite_array("targets", targets, shape_tail=(2,))
+    if t.ndim != 2:
+        raise invalid(f"targets must have shape (N, 2), got shape {t.shape}")
+    N, n = t.shape[0], arm.n
+    F = _check_force(force, (N,))
+    q_prev = _check_q0(arm, q0)
+    cb, bar = _progress_callback(progress, N)
+
+    rows = []
+    starts = np.empty((N, n))
+    try:
+        for k in range(N):
+            starts[k] = q_prev
+            sol = solve(arm, t[k], F[k], q_prev, objective, simulate)
+            rows.append(sol)
+            if sol.success:
+                q_prev = np.asarray(sol.q, dtype=float)
+            if cb is not None:
+                cb(k, N)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    def stack(name, shape):
+        return np.array([getattr(r, name) for r in rows], dtype=float).reshape(shape)
+
+    sim_q = np.array(
+        [r.simulated.q if r.simulated is not None else np.full(n, np.nan) for r in rows]
+    )
+    err = np.array(
+        [r.simulated.endpoint_error if r.simulated is not None else np.nan for r in rows]
+    )
+    status = np.array([r.status for r in rows], dtype=object)
+    success = status == OK
+    failures: dict[str, int] = {}
+    for s in status[~success]:
+        failures[str(s)] = failures.get(str(s), 0) + 1
+    ok_err = err[success & np.isfinite(err)]
+    first = np.flatnonzero(~success)
+    message = ""
+    if first.size:
+        i = int(first[0])
+        message = f"waypoint {i} {t[i].tolist()!r}: {status[i]}: {rows[i].message}"
+    return PathResult(
+        targets=t,
+        q0=starts,
+        q=stack("q", (N, n)),
+        tau=stack("tau", (N, n)),
+        delta=stack("delta", (N, n)),
+        rest_lengths=stack("rest_lengths", (N, n, 2)),
+        endpoint=stack("endpoint", (N, 2)),
+        stable=np.array([r.stable for r in rows], dtype=bool),
+        hessian_eigenvalues=stack("hessian_eigenvalues", (N, n)),
+        load_margin=np.array([np.nan if r.load_margin is None else r.load_margin for r in rows]),
+        simulated_q=sim_q.reshape(N, n),
+        endpoint_error=err.reshape(N),
+        status=status,
+        success=success,
+        messages=np.array([r.message for r in rows], dtype=object),
+        objective=objective,
+        n_solved=int(success.sum()),
+        n_failed=int((~success).sum()),
+        failures=failures,
+        max_endpoint_error=float(ok_err.max()) if ok_err.size else None,
+        message=message,
+    )
