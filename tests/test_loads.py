@@ -264,3 +264,39 @@ def test_invalid_inputs_raise():
     with pytest.raises(DualTriangleError) as e:
         ld.potential_hessian(PAPER, (0.1, 0.2, 0.3), [[1, 1], [1, 1]], (0, 0))
     assert "rest_lengths" in e.value.message
+
+
+def _hessian_at(arm, q, F, lam):
+    FF = lam * np.asarray(F)
+    ci = ld.control_inputs(arm, q, ld.joint_torques(arm, q, FF))
+    return ld.potential_hessian(arm, q, ci.rest_lengths, FF), ci.rest_lengths
+
+
+def test_hessian_is_affine_in_the_load_factor_and_margin_is_a_pencil_eigenvalue():
+    import scipy.linalg
+
+    rng = np.random.default_rng(77)
+    checked = 0
+    for _ in range(40):
+        q = rng.uniform(-0.7, 0.7, 3)
+        F = rng.normal(scale=0.3, size=2)
+        H0, R0 = _hessian_at(PAPER, q, F, 0.0)
+        H1 = _hessian_at(PAPER, q, F, 1.0)[0] - H0
+        H25, R25 = _hessian_at(PAPER, q, F, 2.5)
+        assert np.allclose(H25, H0 + 2.5 * H1, atol=1e-12)  # affine, so two samples fix it
+        R1 = _hessian_at(PAPER, q, F, 1.0)[1]
+        assert np.allclose(R25, R0 + 2.5 * (R1 - R0), atol=1e-12)
+        m = ld.load_margin(PAPER, q, F)
+        if m is None or m == 1.0:
+            continue
+        # det(H0 + lam H1) = 0  <=>  H0 v = lam (-H1) v: the general (QZ) pencil solver
+        lam = scipy.linalg.eig(H0, -H1, right=False)
+        lam = lam[np.isfinite(lam) & (np.abs(lam.imag) < 1e-9)].real
+        lam_stab = lam[lam > 1.0].min(initial=np.inf)
+        # rest lengths R0 + lam (R1 - R0) reach zero at lam = -R0 / (R1 - R0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            roots = (-R0 / (R1 - R0)).ravel()
+        lam_rest = roots[np.isfinite(roots) & (roots > 1.0)].min(initial=np.inf)
+        assert m == pytest.approx(min(lam_stab, lam_rest), rel=1e-9)
+        checked += 1
+    assert checked >= 10

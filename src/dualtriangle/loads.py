@@ -316,10 +316,11 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
 
 
 def _segment_message(arm, i, code, q, tau, rest, j):
-    qi = q.reshape(-1, arm.n)[j, i]
-    ti = tau.reshape(-1, arm.n)[j, i]
+    qi = float(q.reshape(-1, arm.n)[j, i])
+    ti = float(tau.reshape(-1, arm.n)[j, i])
+    lim = float(arm.joint_limits[i])
     if code == "joint_limits":
-        return f"q = {qi!r} rad is at or beyond the joint limit {arm.joint_limits[i]!r} rad"
+        return f"q = {qi!r} rad is at or beyond the joint limit {lim!r} rad"
     if code == "singular_control":
         return f"dM/dDelta = 0 at q = {qi!r} rad: the angle cannot be held by Delta"
     r = rest.reshape(-1, arm.n, 2)[j, i]
@@ -344,9 +345,9 @@ def _margin_batch(arm: Manipulator, q, F) -> np.ndarray:
     Stability. H(1) is positive definite (else the margin is 1.0). Along lambda > 1 it stays
     so until an eigenvalue reaches zero, i.e. at the smallest root lambda > 1 of
     ``det(H(1) + (lambda - 1) H1) = 0``. With the symmetric-definite pencil
-    ``H1 v = nu H(1) v`` (real nu; H(1) = L L^T by Cholesky, nu = eig(L^-1 H1 L^-T), which is
-    what ``scipy.linalg.eigh(H1, H(1))`` does) the roots are ``lambda = 1 - 1/nu`` for
-    ``nu < 0``; the first is at the most negative nu.
+    ``H1 v = nu H(1) v`` (real nu: the eigenvalues of ``S H1 S`` with ``S = H(1)^(-1/2)``, the
+    reduction ``scipy.linalg.eigh(H1, H(1))`` performs with a Cholesky factor, batched here)
+    the roots are ``lambda = 1 - 1/nu`` for ``nu < 0``; the first is at the most negative nu.
 
     Rest lengths ``L0_i -+ Delta_i(lambda)`` reach zero where ``Delta_i(lambda) = +-L0_i``:
     linear roots ``lambda = (+-L0_i - D0_i) / D1_i``; the one above 1 is on the side D1 points
@@ -398,11 +399,12 @@ def _margin_batch(arm: Manipulator, q, F) -> np.ndarray:
     unstable = w1[..., 0] <= 0.0
     failing = beyond | singular | rest_bad | unstable
 
-    # stability root
+    # stability root: reduce the pencil with S = H(1)^(-1/2) (from the eigendecomposition,
+    # which unlike a Cholesky factor never fails for a barely positive definite H(1))
     Hs = np.where(failing[..., None, None], np.eye(n), H_one)
-    Lc = np.linalg.cholesky(Hs)
-    X = np.linalg.solve(Lc, H1)  # L^-1 H1
-    C = np.linalg.solve(Lc, np.swapaxes(X, -1, -2))  # L^-1 H1 L^-T (H1 symmetric)
+    w, V = np.linalg.eigh(Hs)
+    S = (V / np.sqrt(w)[..., None, :]) @ np.swapaxes(V, -1, -2)
+    C = S @ H1 @ S
     nu = np.linalg.eigvalsh(0.5 * (C + np.swapaxes(C, -1, -2)))
     nu_min = nu[..., 0]
     nu_tol = _PENCIL_RTOL * np.max(np.abs(nu), axis=-1)
