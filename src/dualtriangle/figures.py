@@ -1,0 +1,930 @@
+"""The paper's figures (Fig. 2-6) as PNG files: ``make_figures(out_dir)``.
+
+Each figure has a data function (pure numpy, returns what is plotted, used by the tests) and
+a drawing function ``figN(path)`` that writes one PNG. Figures are drawn on
+``matplotlib.figure.Figure`` objects directly, which needs no pyplot, no GUI backend and no
+global state (PNG output goes through Agg). Angles are radians in the code and are converted
+to degrees only on the axes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import numpy as np
+
+from . import kinematics
+from .errors import invalid
+from .manipulator import Manipulator
+from .segment import (
+    Segment,
+    control_law,
+    equilibria,
+    monotonicity_threshold,
+    torque,
+)
+
+__all__ = [
+    "FIGURE_NAMES",
+    "PAPER_Q0",
+    "control_input_maps",
+    "control_law_curves",
+    "equilibrium_branches",
+    "fig2",
+    "fig3",
+    "fig4",
+    "fig5",
+    "fig6",
+    "fig6_path",
+    "make_figures",
+    "reachable_box",
+    "redundancy_curves",
+    "torque_curves",
+]
+
+DPI = 130
+#: The paper's initial configuration for Fig. 5 and 6 (rad).
+PAPER_Q0 = (-0.1, 0.1, 0.1)
+#: Fig. 5 target: far enough from q0 that objectives (a) and (b) pick visibly different arms.
+FIG5_TARGET = (5.0, 2.0)
+#: Fig. 6 load: a downward end-point force of 0.05 k b (a small payload).
+FIG6_FORCE = (0.0, -0.05)
+#: Fig. 6 path: an arc of targets about joint 1, radius (b), polar angles from/to (deg).
+FIG6_ARC = (4.3, -10.0, 105.0)
+
+_DEG = 180.0 / math.pi
+
+
+def _new_figure(figsize):
+    # Figure without pyplot: no backend selection, no global figure registry.
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize, layout="constrained")
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI, format="png")
+    return path
+
+
+def _segment_colors(n):
+    from .plots import segment_color
+
+    return [segment_color(i) for i in range(n)]
+
+
+# --------------------------------------------------------------------------------------
+# Fig. 2: torque-angle curves and equilibria for L1^0 = L2^0 = L0 (eq. 1-2)
+
+
+def torque_curves(
+    a: float, L0_values: Iterable[float], *, b: float = 1.0, k: float = 1.0, n_points: int = 721
+):
+    """Torque M(q) with equal rest lengths ``L1^0 = L2^0 = L0`` and its equilibria (M_ext = 0).
+
+    Parameters
+    ----------
+    a, b, k : float
+        Symmetric segment parameters.
+    L0_values : iterable of float
+        Nominal rest lengths, one curve each.
+    n_points : int
+        Samples of q over the open joint-limit interval.
+
+    Returns
+    -------
+    curves : list of dict
+        One per L0: ``L0``, ``q`` (n_points,), ``M`` (n_points,), ``eq_q`` (m,),
+        ``eq_stiffness`` (m,), ``eq_stable`` (m,) from :func:`segment.equilibria`,
+        ``monotonic`` (eq. 2 holds), ``joint_limit``.
+    """
+    out = []
+    for L0 in L0_values:
+        seg = Segment.symmetric(a=a, b=b, k=k, L0=L0)
+        lim = seg.joint_limit
+        q = np.linspace(-lim, lim, n_points + 2)[1:-1]
+        rest = np.array([L0, L0])
+        M = torque(seg, q, rest)
+        eq = equilibria(seg, rest)
+        out.append(
+            {
+                "L0": float(L0),
+                "q": q,
+                "M": M,
+                "eq_q": eq.q,
+                "eq_stiffness": np.array([e.stiffness for e in eq.equilibria]),
+                "eq_stable": eq.stable,
+                "monotonic": bool(L0 > monotonicity_threshold(a, b)),
+                "joint_limit": lim,
+            }
+        )
+    return out
+
+
+def _fig2_panel(ax, a, L0_values, *, b=1.0, k=1.0, legend_loc="upper right"):
+    from matplotlib import colormaps
+
+    thr = monotonicity_threshold(a, b)
+    curves = torque_curves(a, L0_values, b=b, k=k)
+    cmap = colormaps["viridis"]
+    nc = len(curves)
+    for j, c in enumerate(curves):
+        col = cmap(0.9 * j / max(nc - 1, 1))
+        kind = "monotonic" if c["monotonic"] else "non-monotonic, K(0) < 0"
+        if math.isclose(c["L0"], thr, rel_tol=0, abs_tol=1e-12):
+            kind = "threshold, K(0) = 0"
+        ax.plot(
+            c["q"] * _DEG,
+            c["M"] / (k * b * b),
+            color=col,
+            lw=1.8,
+            ls="-" if c["monotonic"] else "--",
+            label=f"$L^0$ = {c['L0']:g}b ({kind})",
+        )
+        if "threshold" in kind:
+            # K(0) = 0 exactly: a degenerate (triple) root; rounding splits it, so mark one point.
+            ax.plot([0.0], [0.0], marker="D", ms=6, color=col, mfc="white", ls="none")
+            continue
+        for qe, st in zip(c["eq_q"], c["eq_stable"], strict=True):
+            ax.plot(
+                [qe * _DEG],
+                [0.0],  # a root of M
+                marker="o",
+                ms=7 if st else 9,
+                ls="none",
+                mec=col,
+                mew=1.6,
+                mfc=col if st else "white",
+                zorder=5 if st else 6,  # open (unstable) circles on top where equilibria coincide
+            )
+    lim = curves[0]["joint_limit"] * _DEG
+    for s in (-1, 1):
+        ax.axvline(s * lim, color="0.3", ls=":", lw=1.2)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.axvspan(lim, lim * 1.08, color="0.85", zorder=0)
+    ax.axvspan(-lim * 1.08, -lim, color="0.85", zorder=0)
+    ax.set_xlim(-lim * 1.08, lim * 1.08)
+    ax.text(
+        lim,
+        0.5,
+        "joint limit ",
+        rotation=90,
+        va="center",
+        ha="right",
+        transform=ax.get_xaxis_transform(),
+        fontsize=8,
+    )
+    ax.set_xlabel("joint angle q (deg)")
+    ax.set_ylabel("spring torque M (k b$^2$)")
+    cond = f"eq. (2): monotonic iff $L^0$ > 2b(1-(a/b)$^2$) = {thr:.3g}b"
+    if thr <= 0:
+        cond += "\n(every $L^0$ > 0: all curves monotonic)"
+    ax.set_title(f"a/b = {a / b:g}, $L_1^0 = L_2^0 = L^0$, |q| < {lim:.1f}°\n{cond}", fontsize=10)
+    # legend proxies for the equilibrium markers
+    from matplotlib.lines import Line2D
+
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [
+        Line2D(
+            [], [], marker="o", ls="none", color="k", mfc="k", label="stable equilibrium (K > 0)"
+        ),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ls="none",
+            color="k",
+            mfc="white",
+            label="unstable equilibrium (K ≤ 0)",
+        ),
+    ]
+    ax.legend(handles=handles, fontsize=7.5, loc=legend_loc)
+    ax.grid(alpha=0.3)
+
+
+def equilibrium_branches(a: float, L0_values, *, b: float = 1.0, k: float = 1.0):
+    """Equilibria of the unloaded segment with ``L1^0 = L2^0 = L0`` as L0 varies (pitchfork).
+
+    Returns
+    -------
+    L0 : ndarray, shape (m,)
+    q : ndarray, shape (m,)
+    stable : ndarray of bool, shape (m,)
+        One entry per equilibrium found by :func:`segment.equilibria` (several per L0).
+    """
+    Ls, qs, st = [], [], []
+    for L0 in np.asarray(L0_values, dtype=float):
+        seg = Segment.symmetric(a=a, b=b, k=k, L0=float(L0))
+        eq = equilibria(seg, [L0, L0])
+        Ls.extend([L0] * len(eq.equilibria))
+        qs.extend(eq.q.tolist())
+        st.extend(eq.stable.tolist())
+    return np.array(Ls), np.array(qs), np.array(st, dtype=bool)
+
+
+def _fig2_branches(ax, a, L0_max, marked, *, b=1.0, k=1.0):
+    thr = monotonicity_threshold(a, b)
+    # a grid that avoids the threshold itself, where the triple root at q = 0 is degenerate
+    grid = np.linspace(0.02 * b, L0_max, 157)
+    grid = grid[np.abs(grid - thr) > 1e-6 * b]
+    L, q, st = equilibrium_branches(a, grid, b=b, k=k)
+    ax.plot(L[st] / b, q[st] * _DEG, "o", ms=2.6, color="k", label="stable (K > 0)")
+    ax.plot(
+        L[~st] / b,
+        q[~st] * _DEG,
+        "o",
+        ms=3.2,
+        mfc="white",
+        mec="k",
+        mew=0.7,
+        label="unstable (K ≤ 0)",
+    )
+    if thr > 0:
+        ax.axvline(
+            thr / b,
+            color="#b2182b",
+            lw=1.2,
+            ls="--",
+            label=f"eq. (2) threshold $L^0$ = {thr / b:.3g}b",
+        )
+    for x in marked:
+        ax.axvline(x / b, color="0.75", lw=0.8, zorder=0)
+    lim = Segment.symmetric(a=a, b=b, k=k, L0=1.0).joint_limit * _DEG
+    ax.axhspan(lim, lim * 1.08, color="0.85", zorder=0)
+    ax.axhspan(-lim * 1.08, -lim, color="0.85", zorder=0)
+    ax.set_ylim(-lim * 1.08, lim * 1.08)
+    ax.set_xlim(0.0, L0_max / b)
+    ax.set_xlabel("nominal rest length $L^0$ (b)")
+    ax.set_ylabel("equilibrium angle q (deg)")
+    ax.set_title(
+        "equilibria M(q) = 0 against $L^0$ "
+        "(grey: the $L^0$ of the curves above; shaded: beyond joint limit)",
+        fontsize=9,
+    )
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
+
+
+def fig2(path, *, b: float = 1.0, k: float = 1.0) -> Path:
+    """Fig. 2: torque-angle curves M(q) and equilibria for L1^0 = L2^0 = L0.
+
+    Left: a/b = 0.5 (threshold 1.5b), where monotonic and two-mode curves both occur; right:
+    the paper's a/b = 1.1, where every L0 gives a monotonic curve. Bottom: the equilibria
+    against L0 (a pitchfork at the eq. 2 threshold for a/b = 0.5, none for a/b = 1.1).
+    """
+    fig = _new_figure((13.0, 9.4))
+    axs = fig.subplots(2, 2, height_ratios=[1.65, 1.0])
+    left = [0.5 * b, 1.0 * b, 1.25 * b, 1.5 * b, 2.0 * b, 2.5 * b]
+    right = [0.2 * b, 0.7 * b, 1.0 * b, 1.5 * b, 2.0 * b]
+    _fig2_panel(axs[0, 0], 0.5 * b, left, b=b, k=k, legend_loc="lower left")
+    _fig2_panel(axs[0, 1], 1.1 * b, right, b=b, k=k, legend_loc="upper right")
+    _fig2_branches(axs[1, 0], 0.5 * b, 3.0 * b, left, b=b, k=k)
+    _fig2_branches(axs[1, 1], 1.1 * b, 3.0 * b, right, b=b, k=k)
+    for ax, tag in zip(axs.ravel(), "abcd", strict=True):
+        ax.set_title(f"({tag}) " + ax.get_title(), fontsize=ax.title.get_fontsize())
+    fig.suptitle(
+        "Fig. 2  Torque-angle curves M(q) and static equilibria M(q) = 0 (unloaded, Δ = 0)"
+    )
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# Fig. 3: control law Delta(q), stiffness and sensitivity (eq. 4)
+
+
+def control_law_curves(
+    a: float,
+    L0_values: Iterable[float],
+    *,
+    b: float = 1.0,
+    k: float = 1.0,
+    m_ext: float = 0.0,
+    n_points: int = 401,
+):
+    """Control law Delta(q) (eq. 4/5) with the stiffness and sensitivity of the controlled pose.
+
+    Returns
+    -------
+    curves : list of dict
+        One per L0: ``L0``, ``q`` (n_points,), ``delta``, ``stiffness``, ``sensitivity``,
+        ``ok`` (bool, rest lengths positive) from :func:`segment.control_law`, ``joint_limit``.
+    """
+    out = []
+    for L0 in L0_values:
+        seg = Segment.symmetric(a=a, b=b, k=k, L0=L0)
+        lim = seg.joint_limit
+        q = np.linspace(-lim, lim, n_points + 2)[1:-1]
+        r = control_law(seg, q, m_ext)
+        out.append(
+            {
+                "L0": float(L0),
+                "q": q,
+                "delta": r.delta,
+                "stiffness": r.stiffness,
+                "sensitivity": r.sensitivity,
+                "ok": np.asarray(r.success, dtype=bool),
+                "joint_limit": lim,
+            }
+        )
+    return out
+
+
+def _masked(y, keep):
+    return np.where(keep, y, np.nan)
+
+
+def fig3(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0) -> Path:
+    """Fig. 3: Delta(q), stiffness K and sensitivity dDelta/dq for several L0 (a/b = 1.1)."""
+    from matplotlib import colormaps
+    from matplotlib.lines import Line2D
+
+    L0s = [0.3 * b, 0.7 * b, 1.0 * b, 1.5 * b]
+    curves = control_law_curves(a, L0s, b=b, k=k)
+    fig = _new_figure((14.0, 4.8))
+    axs = fig.subplots(1, 3, sharex=True)
+    cmap = colormaps["plasma"]
+    keys = [
+        ("delta", "control input Δ (b)", "(a) control law Δ(q), eq. (4)"),
+        (
+            "stiffness",
+            "stiffness K = -dM/dq (k b$^2$/rad)",
+            "(b) stiffness of the controlled configuration",
+        ),
+        ("sensitivity", "sensitivity dΔ/dq (b/rad)", "(c) sensitivity of the control law"),
+    ]
+    for j, c in enumerate(curves):
+        col = cmap(0.85 * j / max(len(curves) - 1, 1))
+        x = c["q"] * _DEG
+        for ax, (key, _, _) in zip(axs, keys, strict=True):
+            y = c[key] if key != "stiffness" else c[key] / (k * b * b)
+            lab = f"$L^0$ = {c['L0']:g}b" if key == "delta" else None
+            ax.plot(x, _masked(y, c["ok"]), color=col, lw=1.8, label=lab)
+            ax.plot(x, _masked(y, ~c["ok"]), color=col, lw=1.0, ls=":")
+        axs[0].axhline(c["L0"], color=col, lw=0.7, ls="--", alpha=0.6)
+        axs[0].axhline(-c["L0"], color=col, lw=0.7, ls="--", alpha=0.6)
+    lim = curves[0]["joint_limit"] * _DEG
+    for ax, (_, ylab, title) in zip(axs, keys, strict=True):
+        for sgn in (-1, 1):
+            ax.axvline(sgn * lim, color="0.3", lw=1.0)
+        ax.axvspan(lim, lim * 1.06, color="0.85", zorder=0)
+        ax.axvspan(-lim * 1.06, -lim, color="0.85", zorder=0)
+        ax.set_xlim(-lim * 1.06, lim * 1.06)
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.set_xlabel("desired angle q (deg)")
+        ax.set_ylabel(ylab)
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+    axs[0].set_ylim(-2.0 * b, 2.0 * b)
+    handles, _ = axs[0].get_legend_handles_labels()
+    handles += [
+        Line2D([], [], color="k", ls=":", lw=1.0, label="a rest length $L^0 \\mp Δ$ ≤ 0"),
+        Line2D([], [], color="k", ls="--", lw=0.7, label="|Δ| = $L^0$ (rest length zero)"),
+        Line2D([], [], color="0.3", lw=1.0, label=f"joint limit ±{lim:.1f}° (shaded beyond)"),
+    ]
+    axs[0].legend(handles=handles, fontsize=8, loc="upper left")
+    fig.suptitle(
+        f"Fig. 3  Control law of one symmetric segment, a/b = {a / b:g}, "
+        "unloaded ($M_{ext}$ = 0): "
+        "$L_1^0 = L^0 - Δ$, $L_2^0 = L^0 + Δ$"
+    )
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# Fig. 4: the three-segment manipulator
+
+
+FIG4_BENT = (0.45, 0.6, 0.75)
+
+
+def fig4(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7) -> Path:
+    """Fig. 4: the three-segment manipulator, straight (q = 0) and in a bent pose, to scale."""
+    from .plots import draw_manipulator, segment_color
+
+    arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+    fig = _new_figure((11.8, 5.3))
+    axs = fig.subplots(1, 2, sharex=True, sharey=True)
+    poses = [("straight pose", arm.straight_pose()), ("bent pose", np.array(FIG4_BENT))]
+    for ax, (title, q) in zip(axs, poses, strict=True):
+        draw_manipulator(ax, arm, q)
+        deg = ", ".join(f"{v * _DEG:.0f}°" for v in q)
+        p = kinematics.endpoint(arm, q)
+        ax.set_title(f"{title}: q = ({deg}), end-point ({p[0]:.2f}, {p[1]:.2f}) b", fontsize=10)
+        ax.set_xlabel("x (b)")
+        ax.grid(alpha=0.25)
+    axs[0].set_ylabel("y (b)")
+    # name the parts once, on the straight pose
+    P = kinematics.joint_positions(arm, arm.straight_pose())
+    ends = kinematics.spring_attachment_points(arm, arm.straight_pose())
+    ax = axs[0]
+    ann = {"fontsize": 8, "arrowprops": {"arrowstyle": "->", "lw": 0.8}}
+    ax.annotate("fixed base\n(x = 0)", xy=(0.0, -a), xytext=(0.2, -a - 1.3), **ann)
+    for i in range(3):
+        ax.annotate(f"joint {i + 1}", xy=P[i], xytext=(P[i][0] - 0.3, -a - 0.9 - 0.0 * i), **ann)
+        mid1 = ends[i, 0].mean(axis=0)
+        ax.annotate(
+            f"springs of segment {i + 1}",
+            xy=mid1,
+            xytext=(mid1[0] - 0.6, a + 0.9 + 0.45 * (i % 2)),
+            color=segment_color(i),
+            **ann,
+        )
+    pe = kinematics.endpoint(arm, arm.straight_pose())
+    ax.annotate("end-point", xy=pe, xytext=(pe[0] - 0.4, -a - 1.3), **ann)
+    for ax in axs:
+        ax.set_xlim(-0.6 * b, 6.6 * b)
+        ax.set_ylim(-a - 1.7 * b, 4.3 * b)
+    # the bent pose is held (unloaded) by the control law of eq. (4), one Delta per segment
+    qb = np.array(FIG4_BENT)
+    d = [float(control_law(s, qi).delta) for s, qi in zip(arm.segments, qb, strict=True)]
+    txt = "held unloaded by eq. (4):\n" + "\n".join(
+        f"Δ$_{i + 1}$ = {di:+.3f} b  ($L^0$∓Δ = {L0 - di:.3f}, {L0 + di:.3f})"
+        for i, di in enumerate(d)
+    )
+    axs[1].text(
+        0.98,
+        0.03,
+        txt,
+        transform=axs[1].transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=8,
+        bbox={"boxstyle": "round", "fc": "white", "ec": "0.6"},
+    )
+    fig.suptitle(
+        f"Fig. 4  Three-segment dual-triangle manipulator (a/b = {a / b:g}, $L^0$/b = {L0 / b:g}), "
+        "to scale; springs coloured by segment"
+    )
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# Fig. 5: redundancy resolution, objectives (a) sum|dq| and (b) max|dq| along the solution set
+
+
+def redundancy_curves(arm: Manipulator, target, q0, *, n_points: int = 4001):
+    """Objectives (a) and (b) along the 1-D solution set, parametrised by q1 (eq. 7).
+
+    Every q1 on a dense grid over ``|q1| < q_lim`` and both branches gives q2, q3 in closed form
+    (``kinematics.ik_given_q1``); points where the target is out of reach of joints 2-3
+    (residual > 0) or some ``|q_i| >= q_lim`` are masked (NaN).
+
+    Returns
+    -------
+    data : dict
+        ``q1`` (m,), and for branch ``+1`` and ``-1``: ``q`` (m, 3), ``sum_abs`` (m,),
+        ``max_abs`` (m,) with NaN where infeasible.
+    """
+    lim = arm.joint_limits
+    q1 = np.linspace(-lim[0], lim[0], n_points + 2)[1:-1]
+    q0 = np.asarray(q0, dtype=float)
+    out = {"q1": q1}
+    for br in (1, -1):
+        q, res = kinematics.ik_given_q1(arm, np.asarray(target, dtype=float), q1, br)
+        ok = (res == 0.0) & arm.within_limits(q)
+        d = np.abs(q - q0)
+        out[br] = {
+            "q": q,
+            "ok": ok,
+            "sum_abs": np.where(ok, d.sum(axis=-1), np.nan),
+            "max_abs": np.where(ok, d.max(axis=-1), np.nan),
+        }
+    return out
+
+
+def _optimum(arm, target, q0, objective):
+    """Global optimum of an objective over both branches and the whole admissible range."""
+    from .redundancy import ik
+
+    return ik(
+        arm, np.asarray(target, dtype=float), q0=np.asarray(q0, dtype=float), objective=objective
+    )
+
+
+def fig5(
+    path,
+    *,
+    a: float = 1.1,
+    b: float = 1.0,
+    k: float = 1.0,
+    L0: float = 0.7,
+    target=FIG5_TARGET,
+    q0=PAPER_Q0,
+) -> Path:
+    """Fig. 5: objectives (a) and (b) versus q1, both IK branches, optima; arms drawn."""
+    from .plots import draw_manipulator
+
+    arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+    target = np.asarray(target, dtype=float)
+    q0 = np.asarray(q0, dtype=float)
+    data = redundancy_curves(arm, target, q0)
+    fig = _new_figure((14.0, 9.6))
+    mosaic = fig.subplot_mosaic(
+        [["a", "a", "a", "b", "b", "b"], ["c0", "c0", "c1", "c1", "c2", "c2"]],
+        height_ratios=[1.0, 0.95],
+    )
+    objs = [
+        ("a", "sum_abs", "sum-abs", "objective (a): Σ|$q_i - q_i^0$| (deg)", "#1b9e77"),
+        ("b", "max_abs", "max-abs", "objective (b): max|$q_i - q_i^0$| (deg)", "#d95f02"),
+    ]
+    opts = {key: _optimum(arm, target, q0, name) for key, _, name, _, _ in objs}
+    x = data["q1"] * _DEG
+    for key, field, _, ylab, col in objs:
+        ax = mosaic[key]
+        for br, ls in ((1, "-"), (-1, "--")):
+            lab = f"branch {br:+d} (q3 {'≥' if br > 0 else '≤'} 0)"
+            ax.plot(x, data[br][field] * _DEG, color=col, ls=ls, lw=1.8, label=lab)
+        other = "b" if key == "a" else "a"
+        for kk, filled in ((key, True), (other, False)):
+            r = opts[kk]
+            if not bool(r.success):
+                continue
+            d = np.abs(np.asarray(r.q) - q0)
+            val = d.sum() if field == "sum_abs" else d.max()
+            lab = (
+                f"global optimum of ({kk}) (branch {int(r.branch):+d}): {val * _DEG:.2f}°"
+                if filled
+                else f"optimum of ({kk}) for comparison: {val * _DEG:.2f}°"
+            )
+            ax.plot(
+                [r.q[0] * _DEG],
+                [val * _DEG],
+                marker="*",
+                ms=16 if filled else 13,
+                color="k",
+                mfc="k" if filled else "white",
+                ls="none",
+                label=lab,
+                zorder=5,
+            )
+        r = opts[key]
+        if bool(r.success):
+            inc = ", ".join(f"{v * _DEG:.1f}" for v in np.abs(np.asarray(r.q) - q0))
+            ax.text(
+                0.02,
+                0.03,
+                f"optimum ({key}): |$q_i - q_i^0$| = ({inc})°",
+                transform=ax.transAxes,
+                fontsize=8.5,
+                bbox={"boxstyle": "round", "fc": "white", "ec": "0.7"},
+            )
+        ax.axvline(q0[0] * _DEG, color="0.5", ls=":", lw=1.0)
+        ax.text(
+            q0[0] * _DEG, 0.98, " $q_1^0$", transform=ax.get_xaxis_transform(), va="top", fontsize=8
+        )
+        ax.set_xlabel("joint angle $q_1$ (deg), the free variable of eq. (7)")
+        ax.set_ylabel(ylab)
+        what = "the sum of the joint increments" if key == "a" else "the largest joint increment"
+        ax.set_title(
+            f"({key}) minimise {what}; infeasible $q_1$ (unreachable / joint limits) left out",
+            fontsize=10,
+        )
+        ax.legend(fontsize=8, loc="lower right")
+        ax.grid(alpha=0.3)
+        top = max(float(np.nanmax(data[br][field])) for br in (1, -1))
+        ax.set_ylim(0.0, top * _DEG * 1.08)
+    panels = [("c0", "initial configuration $q^0$", q0, "0.82")]
+    for key, _, _, _, col in objs:
+        if bool(opts[key].success):
+            panels.append((f"c{len(panels)}", f"optimum ({key})", np.asarray(opts[key].q), col))
+    for name, title, q, col in panels:
+        ax = mosaic[name]
+        if name != "c0":
+            draw_manipulator(
+                ax,
+                arm,
+                q0,
+                springs=False,
+                color="none",
+                alpha=0.35,
+                base=False,
+                joints=False,
+                endpoint_color="0.5",
+                equal_aspect=False,
+            )
+        draw_manipulator(ax, arm, q, color=col, alpha=0.75)
+        ax.plot(
+            [target[0]], [target[1]], marker="x", ms=11, mew=2.5, color="k", ls="none", zorder=10
+        )
+        deg = ", ".join(f"{v * _DEG:.1f}" for v in q)
+        tag = "cde"[int(name[1])]
+        ax.set_title(f"({tag}) {title}:\nq = ({deg})°", fontsize=9.5)
+        ax.set_xlabel("x (b)")
+        ax.grid(alpha=0.25)
+        ax.set_xlim(-0.5 * b, 6.4 * b)
+        ax.set_ylim(-a - 0.5 * b, 3.3 * b)
+    mosaic["c0"].set_ylabel("y (b)")
+    mosaic["c0"].text(
+        0.02,
+        0.97,
+        "×: target\nfaint outline: $q^0$",
+        transform=mosaic["c0"].transAxes,
+        va="top",
+        fontsize=8,
+    )
+    deg0 = ", ".join(f"{v:g}" for v in q0)
+    fig.suptitle(
+        "Fig. 5  Redundancy resolution along the solution set of eq. (6)-(7): "
+        f"target ({target[0]:g}, {target[1]:g}) b, "
+        f"$q^0$ = ({deg0}) rad, a/b = {a / b:g}"
+    )
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# Fig. 6: control inputs against the desired end-point
+
+
+def control_input_maps(arm: Manipulator, targets, *, force=(0.0, 0.0), q0=PAPER_Q0):
+    """Control inputs Delta_i for every target (the paper's algorithm, Sec. III).
+
+    Uses ``pipeline.solve`` (configuration by min-norm redundancy resolution from q0, joint
+    torques tau = J^T F, loaded control law per segment) without the simulation check.
+
+    Parameters
+    ----------
+    targets : array_like, shape (N, 2)
+
+    Returns
+    -------
+    data : dict
+        ``delta`` (N, n) with NaN where there is no acceptable answer, ``status`` (N,) of str,
+        ``success`` (N,), ``q`` (N, n).
+    """
+    from .pipeline import solve
+
+    targets = np.asarray(targets, dtype=float)
+    sol = solve(
+        arm, targets, force=tuple(force), q0=tuple(q0), objective="min-norm", simulate=False
+    )
+    ok = np.asarray(sol.success, dtype=bool)
+    delta = np.where(ok[:, None], np.asarray(sol.delta, dtype=float), np.nan)
+    return {
+        "delta": delta,
+        "status": np.asarray(sol.status, dtype=object),
+        "success": ok,
+        "q": np.asarray(sol.q, dtype=float),
+    }
+
+
+def reachable_box(arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.15):
+    """Bounding box of the end-point over a grid of admissible configurations (for map axes).
+
+    Returns
+    -------
+    (xmin, xmax), (ymin, ymax) : tuple of tuple of float
+        Box of ``p(q)`` over ``n_per_joint^n`` configurations inside the joint limits, widened by
+        ``margin`` (length units).
+    """
+    axes = [np.linspace(-lim, lim, n_per_joint) for lim in arm.joint_limits * (1.0 - 1e-9)]
+    Q = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, arm.n)
+    P = kinematics.endpoint(arm, Q)
+    lo, hi = P.min(axis=0) - margin, P.max(axis=0) + margin
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
+
+
+def fig6_path(arm: Manipulator, n_points: int = 61):
+    """Targets of the Fig. 6 path: an arc about joint 1 (:data:`FIG6_ARC`).
+
+    Returns
+    -------
+    theta : ndarray, shape (n_points,)
+        Polar angle of each target about joint 1 (rad).
+    targets : ndarray, shape (n_points, 2)
+    """
+    R, t0, t1 = FIG6_ARC
+    th = np.radians(np.linspace(t0, t1, n_points))
+    b = arm.segments[0].b1
+    xy = np.stack([arm.base_offset + R * b * np.cos(th), R * b * np.sin(th)], axis=-1)
+    return th, xy
+
+
+# categories of "no acceptable answer" on the maps, with their colours
+_FAIL_CODES = (
+    ("nonpositive_rest_length", "#d9d9d9", "rest length ≤ 0"),
+    ("unstable_configuration", "#a6a6a6", "unstable (Hessian)"),
+    ("joint_limits", "#f0e0b0", "joint limits"),
+    ("other", "#c8b8d8", "other failure"),
+)
+
+
+def _fig6_one(path, a, L0, *, b=1.0, k=1.0, grid=40, note=""):
+    from matplotlib import colormaps
+    from matplotlib.colors import BoundaryNorm, ListedColormap, TwoSlopeNorm
+    from matplotlib.patches import Patch
+
+    from .plots import draw_manipulator
+
+    arm = Manipulator.symmetric(3, a=a * b, b=b, k=k, L0=L0 * b)
+    (x0, x1), (y0, y1) = reachable_box(arm)
+    X, Y = np.meshgrid(np.linspace(x0, x1, grid), np.linspace(y0, y1, grid))
+    T = np.stack([X.ravel(), Y.ravel()], axis=-1)
+    force = np.array(FIG6_FORCE) * k * b
+    cases = [
+        ("unloaded, F = 0", np.zeros(2)),
+        (f"loaded, F = ({force[0]:g}, {force[1]:g}) k b", force),
+    ]
+    theta, path_xy = fig6_path(arm)
+    maps = [control_input_maps(arm, T, force=F) for _, F in cases]
+    paths = [control_input_maps(arm, path_xy, force=F) for _, F in cases]
+    vals = [np.abs(m["delta"][m["success"]]) for m in maps + paths]
+    vmax = max([float(v.max()) for v in vals if v.size] + [1e-3 * b])
+    norm = TwoSlopeNorm(vmin=-vmax, vcenter=0.0, vmax=vmax)
+    cmap = colormaps["RdBu_r"]
+    fail_cmap = ListedColormap([c for _, c, _ in _FAIL_CODES])
+    fail_norm = BoundaryNorm(np.arange(len(_FAIL_CODES) + 1) - 0.5, len(_FAIL_CODES))
+    fig = _new_figure((17.0, 9.8))
+    axs = fig.subplots(2, 4, gridspec_kw={"width_ratios": [1, 1, 1, 1.3]})
+    cols = _segment_colors(arm.n)
+    p_q0 = kinematics.endpoint(arm, np.asarray(PAPER_Q0))
+    seen_codes = set()
+    for r, ((cname, _), m) in enumerate(zip(cases, maps, strict=True)):
+        status = m["status"]
+        fail = np.full(status.shape, np.nan)
+        for j, (code, _, _) in enumerate(_FAIL_CODES):
+            hit = (
+                (status == code)
+                if code != "other"
+                else np.isin(
+                    status, ["ok", "unreachable"] + [c for c, _, _ in _FAIL_CODES], invert=True
+                )
+            )
+            fail[hit] = j
+            if np.any(hit):
+                seen_codes.add(code)
+        for i in range(arm.n):
+            ax = axs[r, i]
+            ax.pcolormesh(
+                X, Y, fail.reshape(X.shape), cmap=fail_cmap, norm=fail_norm, shading="nearest"
+            )
+            im = ax.pcolormesh(
+                X, Y, m["delta"][:, i].reshape(X.shape), cmap=cmap, norm=norm, shading="nearest"
+            )
+            ax.plot(path_xy[:, 0], path_xy[:, 1], color="k", lw=1.2, ls="--")
+            ax.plot(*p_q0, marker="o", color="k", ms=4, ls="none")
+            ax.set_aspect("equal")
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+            ax.set_title(f"$Δ_{i + 1}$ ({cname})", fontsize=10, color=cols[i])
+            ax.set_xlabel("target x (b)")
+            if i == 0:
+                ax.set_ylabel("target y (b)")
+        fig.colorbar(im, ax=axs[r, : arm.n], label="control input Δ (b)", shrink=0.85, pad=0.01)
+    handles = [
+        Patch(fc=c, ec="0.5", label=lab) for code, c, lab in _FAIL_CODES if code in seen_codes
+    ]
+    handles.append(Patch(fc="white", ec="0.5", label="unreachable"))
+    axs[1, 0].legend(
+        handles=handles,
+        fontsize=7.5,
+        loc="lower left",
+        title="no acceptable answer",
+        title_fontsize=7.5,
+    )
+    # line plots along the path: unloaded solid, loaded dashed
+    ax = axs[0, 3]
+    for (cname, _), pth, ls in zip(cases, paths, ("-", "--"), strict=True):
+        for i in range(arm.n):
+            lab = f"$Δ_{i + 1}$, {cname.split(',')[0]}"
+            ax.plot(np.degrees(theta), pth["delta"][:, i], color=cols[i], ls=ls, lw=1.8, label=lab)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    for sgn in (-1, 1):
+        ax.axhline(sgn * L0 * b, color="0.4", lw=0.8, ls=":")
+    R, _, _ = FIG6_ARC
+    ax.set_xlabel(f"target's polar angle about joint 1 (deg), arc radius {R:g} b")
+    ax.set_ylabel("control input Δ (b)")
+    ax.yaxis.set_label_position("right")
+    ax.yaxis.tick_right()
+    ax.set_title("along the dashed arc (dotted: |Δ| = $L^0$)", fontsize=10)
+    ax.legend(fontsize=7.5, ncol=2)
+    ax.grid(alpha=0.3)
+    # the arm along the path (unloaded configurations)
+    ax = axs[1, 3]
+    pth = paths[0]
+    picks = (0, len(theta) // 2, len(theta) - 1)
+    faces = ("#c6dbef", "#9ecae1", "#6baed6")
+    for j, fc in zip(picks, faces, strict=True):
+        if pth["success"][j]:
+            draw_manipulator(
+                ax,
+                arm,
+                pth["q"][j],
+                springs=False,
+                color=fc,
+                alpha=0.8,
+                base=(j == 0),
+                label=f"target at {np.degrees(theta[j]):.0f}°",
+                equal_aspect=False,
+            )
+    ax.plot(path_xy[:, 0], path_xy[:, 1], color="k", lw=1.2, ls="--")
+    ax.set_aspect("equal")
+    ax.set_title("unloaded arm at three path points", fontsize=10)
+    ax.set_xlabel("x (b)")
+    ax.set_ylabel("y (b)")
+    ax.yaxis.set_label_position("right")
+    ax.yaxis.tick_right()
+    ax.legend(fontsize=7.5, loc="lower left")
+    ax.grid(alpha=0.25)
+    fig.suptitle(
+        f"Fig. 6  Control inputs $Δ_1, Δ_2, Δ_3$ against the desired end-point{note}: "
+        f"a/b = {a:g}, $L^0$/b = {L0:g}, "
+        f"$q^0$ = (-0.1, 0.1, 0.1) rad (dot: its end-point), min-norm redundancy resolution, "
+        f"{grid}×{grid} targets"
+    )
+    return _save(fig, path)
+
+
+def fig6(path, *, params: str = "text", grid: int = 40) -> Path:
+    """Fig. 6: Delta_1..3 over the reachable (x, y) and along a path, unloaded and loaded.
+
+    ``params="text"``: the paper's text parameters a/b = 1.1, L0/b = 0.7; ``"caption"``: the
+    printed caption's a/b = 1.0, L0/b = 1.0 (the paper disagrees with itself; both are drawn).
+    ``grid`` targets per axis of the maps (grid x grid solves per load case).
+    """
+    if params == "text":
+        return _fig6_one(path, 1.1, 0.7, grid=grid, note=" (paper's text)")
+    if params == "caption":
+        return _fig6_one(path, 1.0, 1.0, grid=grid, note=" (paper's caption)")
+    raise invalid(f"params must be 'text' or 'caption', got {params!r}")
+
+
+# --------------------------------------------------------------------------------------
+# All figures
+
+
+def _fig6_text(path):
+    return fig6(path, params="text")
+
+
+def _fig6_caption(path):
+    return fig6(path, params="caption")
+
+
+_FIGURES: dict[str, tuple[str, Callable[[Path], Path]]] = {
+    "fig2": ("fig2_torque_angle.png", fig2),
+    "fig3": ("fig3_control_law.png", fig3),
+    "fig4": ("fig4_manipulator.png", fig4),
+    "fig5": ("fig5_redundancy.png", fig5),
+    "fig6": ("fig6_control_inputs.png", _fig6_text),
+    "fig6_caption": ("fig6_control_inputs_caption_params.png", _fig6_caption),
+}
+#: Names accepted by ``make_figures(which=...)``.
+FIGURE_NAMES = tuple(_FIGURES)
+
+
+def _select(which) -> list[str]:
+    """Figure keys for ``which`` (None: all); a number N selects every ``figN`` file."""
+    if which is None:
+        return list(_FIGURES)
+    if isinstance(which, (str, int)):
+        which = [which]
+    names: set[str] = set()
+    for w in which:
+        if isinstance(w, (int, np.integer)) and not isinstance(w, bool):
+            keys = [n for n in _FIGURES if n == f"fig{int(w)}" or n.startswith(f"fig{int(w)}_")]
+        else:
+            keys = [str(w)] if str(w) in _FIGURES else []
+        if not keys:
+            raise invalid(f"which: unknown figure {w!r}; choose from {', '.join(FIGURE_NAMES)}")
+        names.update(keys)
+    return [n for n in _FIGURES if n in names]
+
+
+def make_figures(
+    out_dir, *, which=None, progress: Callable[[Path], object] | None = None
+) -> list[Path]:
+    """Write the paper's figures as PNG files into ``out_dir`` (created if missing).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+    which : str, int or iterable of them, optional
+        Names from :data:`FIGURE_NAMES` (``"fig2"`` ... ``"fig6"``, ``"fig6_caption"``) or figure
+        numbers (``6`` selects both Fig. 6 files). Default: all.
+    progress : callable, optional
+        Called with the path of each file right after it is written.
+
+    Returns
+    -------
+    paths : list of Path
+        The files written, in figure order; each name starts with ``figN_``.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for an unknown figure name.
+    """
+    names = _select(which)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in names:
+        fname, fn = _FIGURES[name]
+        written.append(fn(out / fname))
+        if progress is not None:
+            progress(written[-1])
+    return written

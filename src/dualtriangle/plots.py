@@ -1,0 +1,289 @@
+"""Drawing helpers on matplotlib Axes (optional extra ``plot``).
+
+Nothing in the core package imports this module; matplotlib is imported here only. Every
+function draws on an ``Axes`` it is given and returns the artists it made, so figures,
+animations and tests can reuse, update or count them. Lengths are in the units of b;
+angles in code are radians (figure axes may show degrees, converted at the axis only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Polygon, Rectangle
+
+from . import kinematics
+from .manipulator import Manipulator
+
+__all__ = [
+    "SEGMENT_COLORS",
+    "ManipulatorArtists",
+    "draw_ground",
+    "draw_manipulator",
+    "segment_color",
+    "zigzag",
+]
+
+#: One colour per segment, used for its springs here and for its curves (Delta_i, q_i, ...)
+#: in every figure, so that a segment is recognised by its colour throughout.
+SEGMENT_COLORS = (
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#9467bd",
+    "#ff7f0e",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+)
+
+_LINK_FACE = "#c9d6e3"
+_BASE_FACE = "#9a9a9a"
+_EDGE = "#2b2b2b"
+
+
+def segment_color(i: int) -> str:
+    """Colour of segment ``i`` (0-based), cycling through :data:`SEGMENT_COLORS`."""
+    return SEGMENT_COLORS[i % len(SEGMENT_COLORS)]
+
+
+def zigzag(p0, p1, *, coils: int = 6, amplitude: float = 0.08, lead: float = 0.15) -> np.ndarray:
+    """Polyline of a zig-zag spring from ``p0`` to ``p1``.
+
+    The first and last points are exactly ``p0`` and ``p1`` (the attachment points), so the
+    drawn spring has the true spring length end to end.
+
+    Parameters
+    ----------
+    p0, p1 : array_like, shape (2,)
+        End points (length units).
+    coils : int
+        Number of full zig-zag periods.
+    amplitude : float
+        Half-width of the zig-zag (length units); it is reduced for very short springs so
+        the drawing stays inside a slender band.
+    lead : float
+        Fraction of the length drawn straight at each end.
+
+    Returns
+    -------
+    xy : ndarray, shape (2 * coils + 3, 2)
+    """
+    p0 = np.asarray(p0, dtype=float)
+    p1 = np.asarray(p1, dtype=float)
+    d = p1 - p0
+    length = float(np.hypot(d[0], d[1]))
+    m = 2 * coils + 1  # interior vertices
+    if length == 0.0:
+        return np.repeat(p0[None, :], m + 2, axis=0)
+    u = d / length
+    nrm = np.array([-u[1], u[0]])
+    amp = min(amplitude, 0.25 * length)
+    s = np.concatenate([[0.0], np.linspace(lead, 1.0 - lead, m), [1.0]])
+    # interior vertices alternate +amp, -amp; the two ends of the band sit on the axis
+    side = np.zeros(m + 2)
+    side[1:-1] = np.where(np.arange(m) % 2 == 0, 1.0, -1.0)
+    side[1] = side[-2] = 0.0
+    return p0 + np.outer(s * length, u) + np.outer(side * amp, nrm)
+
+
+def draw_ground(ax, half_height: float, *, depth: float = 0.3, zorder: float = 1.0):
+    """Hatched ground at ``x = 0`` (the fixed base), spanning ``|y| <= half_height``.
+
+    Returns
+    -------
+    artists : tuple (Rectangle, Line2D)
+    """
+    rect = Rectangle(
+        (-depth, -half_height),
+        depth,
+        2.0 * half_height,
+        facecolor="none",
+        edgecolor="#555555",
+        hatch="///",
+        linewidth=0.0,
+        zorder=zorder,
+    )
+    ax.add_patch(rect)
+    (line,) = ax.plot(
+        [0.0, 0.0], [-half_height, half_height], color="#222222", lw=2.0, zorder=zorder
+    )
+    return rect, line
+
+
+@dataclass(frozen=True)
+class ManipulatorArtists:
+    """What :func:`draw_manipulator` drew.
+
+    Attributes
+    ----------
+    triangles : tuple of Polygon, length 2n
+        Segment i's proximal triangle at ``2i``, its distal triangle at ``2i + 1``.
+    springs : tuple of Line2D, length 2n (0 without springs)
+        Segment i's spring 1 (+y corners) at ``2i``, spring 2 (-y corners) at ``2i + 1``; the
+        first and last vertex of each line are the spring's attachment points.
+    joints : Line2D or None
+        Markers at the n joints.
+    endpoint : Line2D or None
+        Marker at the end-point.
+    base : tuple of Artist
+        The hatched ground (empty when not drawn).
+    """
+
+    triangles: tuple[Polygon, ...]
+    springs: tuple[Line2D, ...]
+    joints: Line2D | None
+    endpoint: Line2D | None
+    base: tuple
+
+
+def draw_manipulator(
+    ax,
+    arm: Manipulator,
+    q,
+    *,
+    springs: bool = True,
+    label: str | None = None,
+    color: str | None = None,
+    alpha: float = 1.0,
+    spring_style: str = "zigzag",
+    spring_color: str | None = None,
+    coils: int = 6,
+    base: bool = True,
+    joints: bool = True,
+    endpoint: bool = True,
+    endpoint_color: str = "#d62728",
+    zorder: float = 2.0,
+    equal_aspect: bool = True,
+) -> ManipulatorArtists:
+    """Draw the chain at configuration ``q``, to scale.
+
+    Every triangle is a filled polygon at its true corners (``kinematics.triangle_corners``),
+    both springs of every segment run between their attachment points
+    (``kinematics.spring_attachment_points``), joints are open circles, the end-point a dot,
+    and the base is hatched ground at ``x = 0``. The base triangle (segment 1's proximal
+    one, fixed) is drawn darker.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    arm : Manipulator
+    q : array_like, shape (n,)
+        Configuration (rad).
+    springs : bool
+        Draw the 2n springs.
+    label : str, optional
+        Legend label, attached to the first moving triangle (so the legend shows the fill).
+    color : str, optional
+        Face colour of the moving triangles (default a light blue-grey); use different colours
+        and ``alpha`` to overlay several configurations.
+    alpha : float
+        Opacity of the triangles and springs.
+    spring_style : {"zigzag", "line"}
+        Zig-zag springs or straight coloured lines.
+    spring_color : str, optional
+        One colour for every spring; default: the segment's colour (:func:`segment_color`).
+    coils : int
+        Zig-zag periods per spring.
+    base, joints, endpoint : bool
+        Draw the hatched ground, the joint markers, the end-point marker.
+    endpoint_color : str
+    zorder : float
+        Base z-order; springs and markers are drawn above the triangles.
+    equal_aspect : bool
+        Set the axes to equal aspect (to scale) and rescale the view.
+
+    Returns
+    -------
+    ManipulatorArtists
+    """
+    if spring_style not in ("zigzag", "line"):
+        raise ValueError(f"spring_style must be 'zigzag' or 'line', got {spring_style!r}")
+    qv = arm.check_q("q", q)
+    if qv.shape != (arm.n,):
+        raise ValueError(f"q must have shape ({arm.n},), got {qv.shape}")
+    corners = kinematics.triangle_corners(arm, qv)  # (n, 2, 3, 2)
+    ends = kinematics.spring_attachment_points(arm, qv)  # (n, 2, 2, 2)
+    P = kinematics.joint_positions(arm, qv)  # (n, 2)
+    p_end = kinematics.endpoint(arm, qv)  # (2,)
+    face = color if color is not None else _LINK_FACE
+    b_min = min(min(s.b1, s.b2) for s in arm.segments)
+
+    base_artists: tuple = ()
+    if base:
+        base_artists = draw_ground(
+            ax, arm.segments[0].a1 + 0.35 * b_min, depth=0.3 * b_min, zorder=zorder - 1
+        )
+
+    tris = []
+    labelled = False
+    for i in range(arm.n):
+        for t in range(2):
+            is_base = i == 0 and t == 0
+            lab = None
+            if label is not None and not labelled and not is_base:
+                lab, labelled = label, True
+            poly = Polygon(
+                corners[i, t],
+                closed=True,
+                facecolor=_BASE_FACE if is_base else face,
+                edgecolor=_EDGE,
+                linewidth=1.0,
+                alpha=alpha,
+                zorder=zorder,
+                label=lab,
+            )
+            ax.add_patch(poly)
+            tris.append(poly)
+
+    spr = []
+    if springs:
+        amp = 0.07 * b_min
+        for i in range(arm.n):
+            col = spring_color if spring_color is not None else segment_color(i)
+            for s in range(2):
+                p0, p1 = ends[i, s, 0], ends[i, s, 1]
+                xy = (
+                    zigzag(p0, p1, coils=coils, amplitude=amp)
+                    if spring_style == "zigzag"
+                    else np.stack([p0, p1])
+                )
+                (ln,) = ax.plot(
+                    xy[:, 0], xy[:, 1], color=col, lw=1.3, alpha=alpha, zorder=zorder + 1
+                )
+                spr.append(ln)
+
+    jnt = None
+    if joints:
+        (jnt,) = ax.plot(
+            P[:, 0],
+            P[:, 1],
+            linestyle="none",
+            marker="o",
+            markersize=5,
+            markerfacecolor="white",
+            markeredgecolor=_EDGE,
+            alpha=alpha,
+            zorder=zorder + 2,
+        )
+    ep = None
+    if endpoint:
+        (ep,) = ax.plot(
+            [p_end[0]],
+            [p_end[1]],
+            linestyle="none",
+            marker="o",
+            markersize=6,
+            color=endpoint_color,
+            markeredgecolor="black",
+            alpha=alpha,
+            zorder=zorder + 3,
+        )
+    if equal_aspect:
+        ax.set_aspect("equal", adjustable="box")
+        ax.autoscale_view()
+    return ManipulatorArtists(
+        triangles=tuple(tris), springs=tuple(spr), joints=jnt, endpoint=ep, base=base_artists
+    )

@@ -1,0 +1,321 @@
+"""Figures and the drawing module: files written, artists drawn, data plotted.
+
+Every check compares with something derived independently of the plotting code: hand
+geometry, the closed forms of eq. (3)/(4) written out here, the law of cosines, finite
+differences and dense scans.
+"""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from dualtriangle import figures, kinematics, plots
+from dualtriangle.errors import DualTriangleError
+from dualtriangle.manipulator import Manipulator
+from dualtriangle.segment import Segment, rest_lengths_from_delta, spring_lengths, torque
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _eq3(q, delta, a, b, k, L0):
+    # eq. (3) of the paper, written out independently of the package
+    return (
+        2 * k * ((b * b - a * a) * np.sin(q) - L0 * b * np.sin(q / 2) + delta * a * np.cos(q / 2))
+    )
+
+
+def _eq4(q, a, b, L0):
+    return (L0 * b * np.sin(q / 2) - (b * b - a * a) * np.sin(q)) / (a * np.cos(q / 2))
+
+
+# --------------------------------------------------------------------------------------
+# the figures command
+
+
+@pytest.fixture(scope="module")
+def all_figures(tmp_path_factory):
+    out = tmp_path_factory.mktemp("figs")
+    seen = []
+    paths = figures.make_figures(out, progress=seen.append)
+    return out, paths, seen
+
+
+def test_make_figures_writes_valid_pngs(all_figures):
+    out, paths, seen = all_figures
+    assert seen == paths
+    names = [p.name for p in paths]
+    for n in (2, 3, 4, 5, 6):
+        assert any(name.startswith(f"fig{n}_") for name in names), names
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)
+    import matplotlib.image as mpimg
+
+    for p in paths:
+        data = p.read_bytes()
+        assert data[:8] == PNG_SIGNATURE, p
+        assert len(data) > 20_000, p
+        img = mpimg.imread(p)
+        assert img.ndim == 3 and img.shape[0] > 400 and img.shape[1] > 800, (p, img.shape)
+        # something was drawn: far from a blank page
+        assert float(img[..., :3].std()) > 0.05, p
+
+
+def test_make_figures_selection(tmp_path):
+    p = figures.make_figures(tmp_path / "a", which=["fig2", 4])
+    assert [x.name[:5] for x in p] == ["fig2_", "fig4_"]
+    assert sorted(x.name for x in (tmp_path / "a").iterdir()) == sorted(x.name for x in p)
+    with pytest.raises(DualTriangleError) as e:
+        figures.make_figures(tmp_path / "b", which=["fig9"])
+    assert e.value.code == "invalid_parameters" and "fig9" in e.value.message
+    assert not (tmp_path / "b").exists()
+    with pytest.raises(DualTriangleError):
+        figures.fig6(tmp_path / "c.png", params="figure")
+    # each figure function also works on its own
+    assert figures.fig4(tmp_path / "d" / "fig4.png").read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_number_selects_both_fig6_versions():
+    assert figures._select(6) == ["fig6", "fig6_caption"]
+    assert figures._select("fig6") == ["fig6"]
+
+
+# --------------------------------------------------------------------------------------
+# drawing module
+
+
+def _arm_asym():
+    segs = (
+        Segment(a1=0.8, b1=1.2, a2=1.0, b2=0.9, k1=1.0, k2=2.0, L0=1.0),
+        Segment.symmetric(a=1.1, b=1.0, k=1.0, L0=0.7),
+        Segment(a1=0.6, b1=0.7, a2=0.5, b2=1.3, k1=1.0, k2=1.0, L0=0.9),
+        Segment.symmetric(a=0.5, b=0.8, k=1.0, L0=1.2),
+    )
+    return Manipulator(segments=segs)
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+def test_draw_manipulator_counts_artists(n):
+    arm = Manipulator.symmetric(n_segments=n)
+    fig = Figure()
+    ax = fig.subplots()
+    q = np.linspace(-0.4, 0.5, n)
+    art = plots.draw_manipulator(ax, arm, q)
+    assert len(art.triangles) == 2 * n
+    assert len(art.springs) == 2 * n
+    # patches: 2n triangles + the hatched ground; lines: 2n springs, ground, joints, end-point
+    assert len(ax.patches) == 2 * n + 1
+    assert len(ax.lines) == 2 * n + 3
+    assert len(art.joints.get_xdata()) == n
+    assert art.base[0].get_hatch() == "///"
+    fig2 = Figure()
+    ax2 = fig2.subplots()
+    art2 = plots.draw_manipulator(ax2, arm, q, springs=False, base=False)
+    assert len(art2.springs) == 0 and len(ax2.lines) == 2 and len(ax2.patches) == 2 * n
+
+
+def test_draw_straight_pose_geometry_by_hand():
+    a, b = 1.1, 1.0
+    arm = Manipulator.symmetric(3, a=a, b=b)
+    fig = Figure()
+    ax = fig.subplots()
+    art = plots.draw_manipulator(ax, arm, np.zeros(3))
+    for i in range(3):
+        x = (2 * i + 1) * b  # joint i+1 at x = b, 3b, 5b
+        prox = np.array([[x, 0], [x - b, a], [x - b, -a]])
+        dist = np.array([[x, 0], [x + b, a], [x + b, -a]])
+        np.testing.assert_allclose(art.triangles[2 * i].get_xy()[:3], prox, atol=1e-14)
+        np.testing.assert_allclose(art.triangles[2 * i + 1].get_xy()[:3], dist, atol=1e-14)
+        for s, y in ((0, a), (1, -a)):
+            xy = np.column_stack(art.springs[2 * i + s].get_data())
+            np.testing.assert_allclose(xy[0], [x - b, y], atol=1e-14)
+            np.testing.assert_allclose(xy[-1], [x + b, y], atol=1e-14)
+    np.testing.assert_allclose(np.column_stack(art.endpoint.get_data())[0], [6 * b, 0], atol=1e-14)
+
+
+def test_drawn_springs_have_the_spring_lengths():
+    # the drawn attachment points must be the spring lengths of the segment model (law of
+    # cosines), for unequal segments and a bent pose
+    arm = _arm_asym()
+    q = np.array([0.3, -0.6, 0.45, 0.2])
+    fig = Figure()
+    ax = fig.subplots()
+    art = plots.draw_manipulator(ax, arm, q)
+    for i, seg in enumerate(arm.segments):
+        L = spring_lengths(seg, q[i])
+        for s in range(2):
+            xy = np.column_stack(art.springs[2 * i + s].get_data())
+            assert math.isclose(np.hypot(*(xy[-1] - xy[0])), L[s], rel_tol=1e-12)
+            # the zig-zag stays in a slender band around the straight line between its ends
+            u = (xy[-1] - xy[0]) / L[s]
+            off = np.abs((xy - xy[0]) @ np.array([-u[1], u[0]]))
+            assert off.max() <= 0.07 * 0.7 + 1e-12
+        # the triangles share the joint: both apexes at joint i
+        P = kinematics.joint_positions(arm, q)[i]
+        np.testing.assert_allclose(art.triangles[2 * i].get_xy()[0], P, atol=1e-14)
+        np.testing.assert_allclose(art.triangles[2 * i + 1].get_xy()[0], P, atol=1e-14)
+
+
+def test_triangles_are_to_scale():
+    # each drawn triangle has the segment's base 2a and height b, whatever the pose
+    arm = _arm_asym()
+    q = np.array([-0.7, 0.9, -0.2, 0.6])
+    fig = Figure()
+    ax = fig.subplots()
+    art = plots.draw_manipulator(ax, arm, q)
+    for i, seg in enumerate(arm.segments):
+        for t, (a, b) in enumerate(((seg.a1, seg.b1), (seg.a2, seg.b2))):
+            apex, c1, c2 = art.triangles[2 * i + t].get_xy()[:3]
+            assert math.isclose(np.hypot(*(c1 - c2)), 2 * a, rel_tol=1e-12)
+            assert math.isclose(np.hypot(*(apex - (c1 + c2) / 2)), b, rel_tol=1e-12)
+    assert ax.get_aspect() == 1.0
+
+
+def test_zigzag_ends_and_degenerate():
+    xy = plots.zigzag([0, 0], [3, 4], coils=4, amplitude=0.1)
+    np.testing.assert_allclose(xy[0], [0, 0])
+    np.testing.assert_allclose(xy[-1], [3, 4])
+    assert len(xy) == 2 * 4 + 3
+    z = plots.zigzag([1, 2], [1, 2])
+    assert np.all(z == [1, 2])
+
+
+def test_draw_manipulator_rejects_bad_q():
+    arm = Manipulator.symmetric(3)
+    ax = Figure().subplots()
+    with pytest.raises(DualTriangleError):
+        plots.draw_manipulator(ax, arm, [0.1, 0.2])
+    with pytest.raises(DualTriangleError):
+        plots.draw_manipulator(ax, arm, [0.1, np.nan, 0.0])
+
+
+# --------------------------------------------------------------------------------------
+# data plotted in the figures
+
+
+def test_fig2_equilibria_are_zeros_of_M_with_the_right_stability():
+    b, k = 1.0, 1.0
+    for a, L0s in ((0.5, [0.5, 1.0, 1.25, 2.0, 2.5]), (1.1, [0.2, 0.7, 1.0, 1.5, 2.0])):
+        lim = math.pi - 2 * math.atan(a / b)
+        for c in figures.torque_curves(a, L0s, b=b, k=k):
+            L0 = c["L0"]
+            # plotted curve is eq. (3) with Delta = 0
+            np.testing.assert_allclose(c["M"], _eq3(c["q"], 0.0, a, b, k, L0), atol=1e-12)
+            assert np.all(np.abs(c["q"]) < lim)
+            for qe, st in zip(c["eq_q"], c["eq_stable"], strict=True):
+                assert abs(_eq3(qe, 0.0, a, b, k, L0)) < 1e-10
+                h = 1e-6
+                K_fd = -(_eq3(qe + h, 0.0, a, b, k, L0) - _eq3(qe - h, 0.0, a, b, k, L0)) / (2 * h)
+                assert st == (K_fd > 0)
+            # none missed: sign changes of M on a dense grid that avoids q = 0 (simple roots)
+            g = np.linspace(-lim, lim, 20000)[1:-1]
+            M = _eq3(g, 0.0, a, b, k, L0)
+            assert len(c["eq_q"]) == int(np.sum(np.sign(M[:-1]) * np.sign(M[1:]) < 0))
+            # hand value of the nontrivial roots: cos(q/2) = L0 b / (2 (b^2 - a^2))
+            x = L0 * b / (2 * (b * b - a * a))
+            nontrivial = 0 < x < 1 and 2 * math.acos(x) < lim
+            hand = [0.0] + ([-2 * math.acos(x), 2 * math.acos(x)] if nontrivial else [])
+            np.testing.assert_allclose(np.sort(c["eq_q"]), np.sort(hand), atol=1e-9)
+            # q = 0 is stable exactly when eq. (2) holds
+            i0 = int(np.argmin(np.abs(c["eq_q"])))
+            assert bool(c["eq_stable"][i0]) == (L0 > 2 * b * (1 - (a / b) ** 2)) == c["monotonic"]
+
+
+def test_fig2_two_mode_curves_occur_only_for_small_a():
+    # for a/b = 0.5 and L0 = 1 there are three equilibria, two stable; for a/b = 1.1 one
+    (c,) = figures.torque_curves(0.5, [1.0])
+    assert list(c["eq_stable"]) == [True, False, True]
+    for c in figures.torque_curves(1.1, [0.2, 0.7, 3.0]):
+        assert len(c["eq_q"]) == 1 and c["eq_stable"][0]
+        assert np.all(np.diff(c["M"]) < 0)  # monotonic
+
+
+def test_fig3_control_law_data():
+    a, b, k = 1.1, 1.0, 1.0
+    for c in figures.control_law_curves(a, [0.3, 0.7, 1.5], b=b, k=k):
+        q, L0 = c["q"], c["L0"]
+        np.testing.assert_allclose(c["delta"], _eq4(q, a, b, L0), atol=1e-12)
+        # the segment is in equilibrium at q with these rest lengths (eq. 3)
+        assert np.max(np.abs(_eq3(q, c["delta"], a, b, k, L0))) < 1e-12
+        # sensitivity = dDelta/dq by central differences of eq. (4)
+        h = 1e-6
+        fd = (_eq4(q + h, a, b, L0) - _eq4(q - h, a, b, L0)) / (2 * h)
+        np.testing.assert_allclose(c["sensitivity"], fd, rtol=1e-6, atol=1e-8)
+        # stiffness = -dM/dq at fixed rest lengths (finite differences of eq. 1)
+        seg = Segment.symmetric(a=a, b=b, k=k, L0=L0)
+        rest = rest_lengths_from_delta(seg, c["delta"])
+        Kfd = -(torque(seg, q + h, rest) - torque(seg, q - h, rest)) / (2 * h)
+        np.testing.assert_allclose(c["stiffness"], Kfd, rtol=1e-6, atol=1e-8)
+        # drawn solid exactly where both rest lengths are positive
+        np.testing.assert_array_equal(c["ok"], (L0 - c["delta"] > 0) & (L0 + c["delta"] > 0))
+
+
+def test_fig5_curves_lie_on_the_solution_set_and_optima_are_global():
+    from dualtriangle.redundancy import ik
+
+    arm = Manipulator.symmetric(3)
+    target = np.array(figures.FIG5_TARGET)
+    q0 = np.array(figures.PAPER_Q0)
+    d = figures.redundancy_curves(arm, target, q0, n_points=40001)
+    for br in (1, -1):
+        ok = d[br]["ok"]
+        assert ok.sum() > 100
+        q = d[br]["q"][ok]
+        np.testing.assert_allclose(kinematics.endpoint(arm, q) - target, 0.0, atol=1e-12)
+        assert np.all(np.abs(q) < arm.joint_limits)
+        assert np.all(np.sign(q[:, 2]) * br >= 0)
+        np.testing.assert_allclose(d[br]["sum_abs"][ok], np.abs(q - q0).sum(-1), atol=1e-15)
+        assert np.all(np.isnan(d[br]["sum_abs"][~ok]))
+    qs = {}
+    for name, field in (("sum-abs", "sum_abs"), ("max-abs", "max_abs")):
+        r = ik(arm, target, q0=q0, objective=name)
+        assert r.success
+        grid_min = min(np.nanmin(d[1][field]), np.nanmin(d[-1][field]))
+        # the marked optimum is no worse than the dense scan and close to it
+        assert r.objective_value <= grid_min + 1e-12
+        assert grid_min - r.objective_value < 1e-3
+        np.testing.assert_allclose(kinematics.endpoint(arm, r.q), target, atol=1e-12)
+        qs[name] = np.asarray(r.q)
+    # the chosen target shows the difference between the objectives
+    assert np.max(np.abs(qs["sum-abs"] - qs["max-abs"])) > 0.1
+
+
+def test_fig6_control_inputs_hold_the_arm_at_the_target():
+    arm = Manipulator.symmetric(3, a=1.1, L0=0.7)
+    F = np.array(figures.FIG6_FORCE)
+    _, path = figures.fig6_path(arm, n_points=7)
+    targets = np.vstack([path, [[9.0, 0.0]]])  # the last is out of reach
+    for force in (np.zeros(2), F):
+        m = figures.control_input_maps(arm, targets, force=force)
+        assert m["success"][:-1].all() and not m["success"][-1]
+        assert m["status"][-1] == "unreachable" and np.all(np.isnan(m["delta"][-1]))
+        q = m["q"][:-1]
+        np.testing.assert_allclose(kinematics.endpoint(arm, q), path, atol=1e-9)
+        # tau = gradient of F . p(q), by central differences
+        h = 1e-6
+        tau = np.zeros_like(q)
+        for i in range(3):
+            e = np.zeros(3)
+            e[i] = h
+            dp = kinematics.endpoint(arm, q + e) - kinematics.endpoint(arm, q - e)
+            tau[:, i] = dp @ force / (2 * h)
+        # each segment in equilibrium under its torque: M_i(q_i; Delta_i) + tau_i = 0 (eq. 3)
+        M = _eq3(q, m["delta"][:-1], 1.1, 1.0, 1.0, 0.7)
+        np.testing.assert_allclose(M + tau, 0.0, atol=1e-9)
+
+
+def test_fig6_path_and_box():
+    arm = Manipulator.symmetric(3)
+    _, xy = figures.fig6_path(arm, n_points=5)
+    R = figures.FIG6_ARC[0]
+    np.testing.assert_allclose(np.hypot(xy[:, 0] - 1.0, xy[:, 1]), R)
+    (x0, x1), (y0, y1) = figures.reachable_box(arm)
+    # the straight pose's end-point (6, 0) and the paper's fig. 6 extent lie in the box
+    assert x0 < -1.5 and x1 > 6.0 and y0 < -4.9 and y1 > 4.9
+    assert x1 < 6.0 + 0.16 and max(-y0, y1) < 5.0 + 0.16
