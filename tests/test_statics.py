@@ -172,3 +172,19 @@ def test_invalid_input_raises(rest, kwargs):
     with pytest.raises(DualTriangleError) as e:
         simulate(PAPER, rest, **kwargs)
     assert e.value.code == "invalid_parameters"
+
+
+def test_post_buckling_shape_and_amplitude_near_the_critical_load():
+    # just above P_crit the straight n = 2 chain buckles into the mode of A = [[3, 1], [1, 1]]
+    # for lambda_max = 2 + sqrt 2, v = (1 + sqrt 2, 1), with an amplitude ~ sqrt(P/P_crit - 1)
+    # (a supercritical pitchfork); the flow must find these nearly degenerate minima
+    arm = Manipulator.symmetric(2)
+    P_crit = 1.12 / (2 + math.sqrt(2))
+    rest = np.full((2, 2), 0.7)
+    amp = {}
+    for eps in (1e-6, 1e-4):
+        res = simulate(arm, rest, (-(1 + eps) * P_crit, 0.0), (1e-3, -1e-3))
+        assert res.success and res.stable and res.gradient_norm < 1e-10
+        assert res.q[0] / res.q[1] == pytest.approx(1 + math.sqrt(2), rel=1e-3)
+        amp[eps] = np.linalg.norm(res.q)
+    assert amp[1e-4] / amp[1e-6] == pytest.approx(10.0, rel=1e-2)

@@ -233,8 +233,8 @@ def _limit_message(arm, q):
     lim = arm.joint_limits
     i = int(np.argmin(lim - np.abs(q)))
     return (
-        f"segment {i + 1} reached its joint limit: q_{i + 1} = {q[i]!r} rad, "
-        f"|q_{i + 1}| >= q_lim = {lim[i]!r} rad"
+        f"segment {i + 1} reached its joint limit: q_{i + 1} = {float(q[i])!r} rad, "
+        f"|q_{i + 1}| >= q_lim = {float(lim[i])!r} rad"
     )
 
 
@@ -348,25 +348,27 @@ def simulate(
     ev_settle.terminal, ev_settle.direction = True, -1
 
     def ev_converged(_t, y):
-        # the flow itself reaches the tolerance (e.g. along the stable manifold of a saddle)
-        return float(np.linalg.norm(pot.grad(y))) - g_abs
+        # the flow itself reaches the tolerance (e.g. along the stable manifold of a saddle, or
+        # at a nearly degenerate minimum); half of it, since event roots are interpolated
+        return float(np.linalg.norm(pot.grad(y))) - 0.5 * g_abs
 
     ev_converged.terminal, ev_converged.direction = True, -1
 
+    settling = True  # phase 1: flow until settled, then Newton; phase 2: flow to the tolerance
     for _round in range(_MAX_ROUNDS):
         gn = float(np.linalg.norm(pot.grad(q)))
-        if gn <= 2.0 * g_settle and pot.lam_min(q) > 0.0:  # 2: event roots are interpolated
+        if settling and gn <= 2.0 * g_settle and pot.lam_min(q) > 0.0:  # 2: roots are interpolated
             q_p, it, ok = _newton_polish(pot, q, g_abs, lim, require_convex=True)
             nit += it
             if ok:
                 return _result(arm, pot, q_p, nit)
-            # the polish could not finish: keep flowing, and settle only at a smaller gradient
+            # the polish could not finish (e.g. a nearly singular Hessian): let the flow itself
+            # go down to the tolerance from where the polish got to
             q = q_p
-            g_settle *= 1e-2
-            if g_settle <= g_abs:
-                g_settle = g_abs
+            settling = False
         if t >= _T_MAX:
             break
+        events = (ev_limit, ev_settle, ev_converged) if settling else (ev_limit, ev_converged)
         sol = solve_ivp(
             rhs,
             (t, _T_MAX),
@@ -375,7 +377,7 @@ def simulate(
             jac=jac,
             rtol=_RTOL,
             atol=_ATOL,
-            events=(ev_limit, ev_settle, ev_converged),
+            events=events,
         )
         nit += len(sol.t) - 1
         if sol.status == -1:
@@ -399,13 +401,16 @@ def simulate(
                     "joint_limits",
                     "the chain ran into a joint limit: " + _limit_message(arm, q),
                 )
-            if sol.t_events[1].size:
+            if settling and sol.t_events[1].size:
                 q = sol.y_events[1][0].copy()
-                continue  # settled: polish at the top of the loop
-            q = sol.y_events[2][0].copy()
+                if pot.lam_min(q) > 0.0:
+                    continue  # settled: polish at the top of the loop
+                settling = False  # the Hessian turned definite only at the event root
+                continue
+            q = sol.y_events[-1][0].copy()
             q_p, it, _ok = _newton_polish(pot, q, g_abs, lim, require_convex=False)
             nit += it
-            return _result(arm, pot, q_p if _ok else q, nit)
+            return _result(arm, pot, q_p, nit)
         q = sol.y[:, -1].copy()
     gn = float(np.linalg.norm(pot.grad(q)))
     if gn <= g_abs:
