@@ -458,6 +458,482 @@ def test_simulate_with_config(capsys, tmp_path):
 
 
 # --------------------------------------------------------------------------------------
+# ik
+
+PAPER_Q0 = (-0.1, 0.1, 0.1)
+
+
+def objective_by_hand(name, q, q0):
+    dq = np.asarray(q) - np.asarray(q0)
+    return {
+        "sum-abs": np.sum(np.abs(dq)),
+        "max-abs": np.max(np.abs(dq)),
+        "min-norm": np.sum(dq**2),
+        "linearized": np.sum(dq**2),
+    }[name]
+
+
+@pytest.mark.parametrize("objective", ["sum-abs", "max-abs", "min-norm"])
+@pytest.mark.parametrize("target", [(5.0, 1.0), (4.0, 2.5), (5.5, -1.0)])
+def test_ik_reaches_the_target_and_is_no_worse_than_a_dense_scan(capsys, objective, target):
+    code, obj, _ = run(capsys, "ik", *target, "--q0", *PAPER_Q0, "--objective", objective)
+    assert code == 0
+    assert set(obj) == {"status", "q", "objective", "objective_value", "endpoint", "branch"}
+    assert obj["status"] == "ok" and obj["objective"] == objective
+    assert floats(obj["q"], 3) and floats(obj["endpoint"], 2) and is_float(obj["objective_value"])
+    q = np.array(obj["q"])
+    # forward kinematics written out for the paper's arm (eq. 6), not the package's
+    x = 1 + 2 * np.cos(q[0]) + 2 * np.cos(q[0] + q[1]) + np.cos(q.sum())
+    y = 2 * np.sin(q[0]) + 2 * np.sin(q[0] + q[1]) + np.sin(q.sum())
+    assert np.hypot(x - target[0], y - target[1]) < 1e-12
+    assert np.allclose(obj["endpoint"], [x, y], atol=1e-12)
+    assert obj["objective_value"] == pytest.approx(
+        objective_by_hand(objective, q, PAPER_Q0), rel=1e-12
+    )
+    assert obj["branch"] == (1 if q[2] >= 0 else -1)
+    assert np.all(np.abs(q) < PAPER.joint_limit)
+    # dense scan of the solution set over q1 (eq. 7 by hand), both branches, within the limits
+    q1 = np.linspace(-PAPER.joint_limit, PAPER.joint_limit, 40001)[1:-1]
+    best = np.inf
+    for sgn in (1, -1):
+        vx = target[0] - 1 - 2 * np.cos(q1)
+        vy = target[1] - 2 * np.sin(q1)
+        c3 = (vx**2 + vy**2 - 5) / 4
+        ok = np.abs(c3) <= 1
+        q3 = sgn * np.arccos(np.clip(c3, -1, 1))
+        q2 = np.arctan2(vy, vx) - np.arctan2(np.sin(q3), 2 + np.cos(q3)) - q1
+        q2 = (q2 + np.pi) % (2 * np.pi) - np.pi
+        Q = np.stack([q1, q2, q3], axis=-1)[ok]
+        Q = Q[np.all(np.abs(Q) < PAPER.joint_limit, axis=-1)]
+        if len(Q):
+            dq = Q - np.array(PAPER_Q0)
+            vals = {
+                "sum-abs": np.abs(dq).sum(-1),
+                "max-abs": np.abs(dq).max(-1),
+                "min-norm": (dq**2).sum(-1),
+            }[objective]
+            best = min(best, vals.min())
+    assert obj["objective_value"] <= best + 1e-12
+
+
+def test_ik_linearized_is_the_single_step_of_eq_16(capsys):
+    target = (5.9, 0.3)
+    code, obj, _ = run(capsys, "ik", *target, "--q0", *PAPER_Q0, "--objective", "linearized")
+    assert code == 0 and obj["objective"] == "linearized"
+    q0 = np.array(PAPER_Q0)
+    J = kinematics.jacobian(ARM3, q0)
+    dp = np.array(target) - kinematics.endpoint(ARM3, q0)
+    q = q0 + J.T @ np.linalg.solve(J @ J.T, dp)
+    assert np.allclose(obj["q"], q, atol=1e-12)
+    assert np.allclose(obj["endpoint"], kinematics.endpoint(ARM3, q), atol=1e-12)
+    assert obj["objective_value"] == pytest.approx(np.sum((q - q0) ** 2), rel=1e-12)
+    assert np.hypot(*(np.array(obj["endpoint"]) - target)) > 1e-6  # not the target itself
+
+
+def test_ik_other_segment_counts(capsys):
+    code, obj, _ = run(capsys, "ik", 5, 1, "--segments", 4)
+    assert code == 0 and obj["branch"] is None and len(obj["q"]) == 4
+    arm4 = Manipulator.symmetric(4)
+    assert np.allclose(kinematics.endpoint(arm4, np.array(obj["q"])), [5, 1], atol=1e-12)
+    code, obj, _ = run(capsys, "ik", 3.5, 1.0, "--segments", 2)
+    assert code == 0 and obj["branch"] is None
+    arm2 = Manipulator.symmetric(2)
+    assert np.allclose(kinematics.endpoint(arm2, np.array(obj["q"])), [3.5, 1.0], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["9", "1"], "unreachable"),
+        (["1.2", "0"], "joint_limits"),  # reachable only by folding beyond the limits
+        (["5", "1", "--q0", "2", "0", "0"], "joint_limits"),  # q0 beyond the limits
+        (["5", "1", "--objective", "linearized"], "singular_jacobian"),  # from the straight pose
+        # n = 1 on its reachable circle (1 + cos 0.5, sin 0.5): J J^T is always singular
+        (
+            [
+                "1.8775825618903728",
+                "0.479425538604203",
+                "--segments",
+                "1",
+                "--objective",
+                "linearized",
+            ],
+            "singular_jacobian",
+        ),
+        (["5", "1", "--q0", "0", "0"], "invalid_parameters"),
+    ],
+)
+def test_ik_failures(capsys, argv, expected):
+    code, obj, _ = run(capsys, "ik", *argv)
+    assert_error(code, obj, expected)
+
+
+def test_ik_config_and_override(capsys, tmp_path):
+    p = tmp_path / "arm.toml"
+    p.write_text("q0 = [-0.1, 0.1, 0.1]\nobjective = 'max-abs'\n", encoding="utf-8")
+    _, from_file, _ = run(capsys, "ik", 5, 1, "--config", p)
+    _, explicit, _ = run(capsys, "ik", 5, 1, "--q0", *PAPER_Q0, "--objective", "max-abs")
+    assert from_file == explicit and from_file["objective"] == "max-abs"
+    _, over, _ = run(capsys, "ik", 5, 1, "--config", p, "--objective", "sum-abs")
+    assert over["objective"] == "sum-abs"
+    assert over["objective_value"] == pytest.approx(
+        objective_by_hand("sum-abs", over["q"], PAPER_Q0)
+    )
+
+
+# --------------------------------------------------------------------------------------
+# solve
+
+SOLVE_KEYS = {
+    "status",
+    "q",
+    "tau",
+    "delta",
+    "rest_lengths",
+    "endpoint",
+    "stable",
+    "hessian_eigenvalues",
+    "load_margin",
+    "simulated",
+}
+
+
+def chain_rest_lengths(arm, q, F, lam=1.0):
+    """Rest lengths of the loaded control law for load factor lam, from the segment API alone."""
+    tau = kinematics.jacobian(arm, q).T @ (lam * np.asarray(F))
+    return np.array(
+        [
+            sg.control_law(s, qi, ti).rest_lengths
+            for s, qi, ti in zip(arm.segments, q, tau, strict=True)
+        ]
+    )
+
+
+def fd_hessian(arm, q, rest, F, h=1e-6):
+    cols = [
+        (gradient(arm, q + h * e, rest, F) - gradient(arm, q - h * e, rest, F)) / (2 * h)
+        for e in np.eye(arm.n)
+    ]
+    H = np.column_stack(cols)
+    return 0.5 * (H + H.T)
+
+
+@pytest.mark.parametrize(
+    ("target", "force", "objective"),
+    [
+        ((5.0, 1.0), (0.0, -0.05), "min-norm"),
+        ((5.0, 2.0), (0.03, 0.02), "sum-abs"),
+        ((5.5, -0.5), (0.0, 0.0), "max-abs"),
+        ((5.9, 0.3), (0.0, -0.02), "linearized"),
+    ],
+)
+def test_solve_contract_and_closed_loop(capsys, target, force, objective):
+    code, obj, _ = run(
+        capsys, "solve", *target, "--force", *force, "--q0", *PAPER_Q0, "--objective", objective
+    )
+    assert code == 0
+    assert set(obj) == SOLVE_KEYS and obj["status"] == "ok" and obj["stable"] is True
+    for key in ("q", "tau", "delta", "hessian_eigenvalues"):
+        assert floats(obj[key], 3), key
+    assert isinstance(obj["rest_lengths"], list) and all(floats(r, 2) for r in obj["rest_lengths"])
+    assert floats(obj["endpoint"], 2)
+    assert set(obj["simulated"]) == {"q", "endpoint", "endpoint_error"}
+    assert floats(obj["simulated"]["q"], 3) and floats(obj["simulated"]["endpoint"], 2)
+    q = np.array(obj["q"])
+    F = np.array(force)
+    rest = np.array(obj["rest_lengths"])
+    # the configuration: on the target (for linearized: where its step lands)
+    assert np.allclose(obj["endpoint"], kinematics.endpoint(ARM3, q), atol=1e-12)
+    if objective != "linearized":
+        assert np.hypot(*(np.array(obj["endpoint"]) - target)) < 1e-12
+    # tau = J^T F, and the gradient of F . p(q) by central differences
+    h = 1e-6
+    grad_work = [
+        (F @ kinematics.endpoint(ARM3, q + h * e) - F @ kinematics.endpoint(ARM3, q - h * e))
+        / (2 * h)
+        for e in np.eye(3)
+    ]
+    assert np.allclose(obj["tau"], grad_work, atol=1e-9)
+    # rest lengths L0 -+ Delta, each segment in equilibrium under its joint torque
+    d = np.array(obj["delta"])
+    assert np.allclose(rest, np.stack([0.7 - d, 0.7 + d], axis=-1), atol=1e-15)
+    for i in range(3):
+        assert float(sg.torque(PAPER, q[i], rest[i])) + obj["tau"][i] == pytest.approx(0, abs=1e-12)
+    assert np.linalg.norm(gradient(ARM3, q, rest, F)) < 1e-12
+    # Hessian eigenvalues against finite differences of the gradient
+    ev = np.linalg.eigvalsh(fd_hessian(ARM3, q, rest, F))
+    assert np.allclose(obj["hessian_eigenvalues"], ev, atol=1e-6) and ev[0] > 0
+    # the simulation confirms it: released from q0 the chain settles on the answer
+    sim = obj["simulated"]
+    assert sim["endpoint_error"] < 1e-8
+    assert sim["endpoint_error"] == pytest.approx(
+        np.hypot(*(np.array(sim["endpoint"]) - obj["endpoint"])), abs=1e-15
+    )
+    assert np.allclose(sim["q"], q, atol=1e-8)
+    if not F.any():
+        assert obj["load_margin"] is None
+    else:
+        assert obj["load_margin"] is None or (
+            is_float(obj["load_margin"]) and obj["load_margin"] > 1
+        )
+
+
+def stable_with_positive_rest(arm, q, F, lam):
+    rest = chain_rest_lengths(arm, q, F, lam)
+    if np.any(rest <= 0):
+        return False
+    return np.linalg.eigvalsh(fd_hessian(arm, q, rest, lam * np.asarray(F)))[0] > 0
+
+
+def test_solve_load_margin_against_a_scan(capsys):
+    force = (0.0, -0.05)
+    code, obj, _ = run(capsys, "solve", 5.0, 1.0, "--force", *force, "--q0", *PAPER_Q0)
+    assert code == 0
+    lam = obj["load_margin"]
+    q = np.array(obj["q"])
+    assert is_float(lam) and lam > 1
+    # scan from 1 to just below the margin: all fine; just above: lost
+    for f in np.linspace(1.0, lam * (1 - 1e-4), 25):
+        assert stable_with_positive_rest(ARM3, q, force, f), f
+    assert not stable_with_positive_rest(ARM3, q, force, lam * (1 + 1e-4))
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["5", "1", "--a", "0.5", "--L0", "1"], "unstable_parameters"),  # eq. (2) fails
+        (["5", "1", "--force", "-1", "0"], "unstable_configuration"),  # buckles
+        (["4", "1.5"], "nonpositive_rest_length"),
+        (["4.2", "1.5", "--force", "0", "-0.05"], "nonpositive_rest_length"),
+        (["9", "1"], "unreachable"),
+        (["5", "1", "--q0", "2", "0", "0"], "joint_limits"),
+        (["1.2", "0"], "joint_limits"),
+        (["5", "1", "--objective", "linearized"], "singular_jacobian"),
+        (["5", "1", "--q0", "0.1"], "invalid_parameters"),
+        (["5", "1", "--segments", "4", "--q0", "0", "0", "0"], "invalid_parameters"),
+    ],
+)
+def test_solve_failures(capsys, argv, expected):
+    code, obj, _ = run(capsys, "solve", *argv)
+    assert_error(code, obj, expected)
+
+
+def test_solve_unloaded_target_that_the_load_breaks(capsys):
+    code, obj, _ = run(capsys, "solve", 4.2, 1.5)
+    assert code == 0 and min(min(r) for r in obj["rest_lengths"]) > 0
+
+
+def test_solve_simulation_mismatch_is_reported(capsys, monkeypatch):
+    # the simulator is the pipeline's referee: make it land elsewhere and the CLI must fail
+    from dualtriangle import pipeline, statics
+
+    real = statics.simulate
+
+    def off_by_a_bit(*args, **kwargs):
+        res = real(*args, **kwargs)
+        q = res.q + 1e-4
+        return type(res)(**{**res.__dict__, "q": q, "endpoint": kinematics.endpoint(ARM3, q)})
+
+    monkeypatch.setattr(pipeline.statics, "simulate", off_by_a_bit)
+    code, obj, _ = run(capsys, "solve", 5.0, 1.0)
+    assert_error(code, obj, "simulation_mismatch")
+
+
+def test_solve_config_file_and_overrides(capsys):
+    example = Path(__file__).resolve().parents[1] / "examples" / "arm.toml"
+    _, from_file, _ = run(capsys, "solve", 5.0, 1.0, "--config", example)
+    _, explicit, _ = run(capsys, "solve", 5.0, 1.0, "--q0", *PAPER_Q0, "--force", 0, -0.05)
+    assert from_file == explicit
+    _, over, _ = run(capsys, "solve", 5.0, 1.0, "--config", example, "--force", 0, 0, "--L0", 0.9)
+    q = np.array(over["q"])
+    assert over["tau"] == [0.0, 0.0, 0.0] and over["load_margin"] is None
+    seg = Segment.symmetric(L0=0.9)
+    for i in range(3):
+        assert float(sg.torque(seg, q[i], over["rest_lengths"][i])) == pytest.approx(0, abs=1e-12)
+        assert sum(over["rest_lengths"][i]) == pytest.approx(1.8)
+
+
+def test_solve_human_output(capsys):
+    assert main(["solve", "5", "1", "--force", "0", "-0.05"]) == 0
+    out, err = capsys.readouterr()
+    assert "load margin" in out and "simulated from q0" in out and err == ""
+    assert main(["solve", "9", "1"]) == 1
+    out, err = capsys.readouterr()
+    assert out == "" and "error [unreachable]" in err
+
+
+# --------------------------------------------------------------------------------------
+# path
+
+
+def read_rows(path):
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def check_path_rows(rows, targets, n=3, L0=0.7):
+    assert len(rows) == len(targets)
+    cols = ["index", "x", "y", "status"]
+    cols += [f"q{i}" for i in range(1, n + 1)] + [f"delta{i}" for i in range(1, n + 1)]
+    cols += [f"L{i}{j}" for i in range(1, n + 1) for j in (1, 2)] + ["endpoint_error"]
+    assert list(rows[0]) == cols
+    arm = Manipulator.symmetric(n)
+    for k, (row, t) in enumerate(zip(rows, targets, strict=True)):
+        assert int(row["index"]) == k
+        assert float(row["x"]) == pytest.approx(t[0], abs=1e-15)
+        assert float(row["y"]) == pytest.approx(t[1], abs=1e-15)
+        if row["status"] != "ok":
+            assert all(row[c] == "" for c in cols[4:])
+            continue
+        q = np.array([float(row[f"q{i}"]) for i in range(1, n + 1)])
+        d = np.array([float(row[f"delta{i}"]) for i in range(1, n + 1)])
+        L = np.array([[float(row[f"L{i}{j}"]) for j in (1, 2)] for i in range(1, n + 1)])
+        assert np.hypot(*(kinematics.endpoint(arm, q) - t)) < 1e-12
+        assert np.allclose(L, np.stack([L0 - d, L0 + d], -1), atol=1e-15)
+        assert 0 <= float(row["endpoint_error"]) < 1e-8
+
+
+def test_path_line(capsys, tmp_path):
+    out = tmp_path / "line.csv"
+    code, obj, err = run(
+        capsys, "path", "--line", 5, 1, 4, 2.5, "--points", 6, "--out", out, "--q0", *PAPER_Q0
+    )
+    assert code == 0
+    assert obj == {
+        "status": "ok",
+        "points": 6,
+        "solved": 6,
+        "failed": {},
+        "max_endpoint_error": obj["max_endpoint_error"],
+        "file": str(out),
+    }
+    rows = read_rows(out)
+    targets = np.linspace([5, 1], [4, 2.5], 6)
+    check_path_rows(rows, targets)
+    assert obj["max_endpoint_error"] == max(float(r["endpoint_error"]) for r in rows)
+    assert err == ""  # short paths report no progress
+    # each waypoint is solved from the previous one's configuration (the first from q0)
+    prev = PAPER_Q0
+    for row, t in zip(rows, targets, strict=True):
+        _, one, _ = run(capsys, "ik", *t, "--q0", *prev)
+        q = [float(row[f"q{i}"]) for i in (1, 2, 3)]
+        assert np.allclose(one["q"], q, atol=1e-12)
+        prev = q
+
+
+def test_path_circle_with_load_and_progress(capsys, tmp_path):
+    out = tmp_path / "circle.csv"
+    code, obj, err = run(
+        capsys, "path", "--circle", 5, 1.5, 0.5, "--points", 60, "--out", out, "--force", 0, -0.02
+    )
+    assert code == 0 and obj["solved"] == 60 and obj["points"] == 60
+    rows = read_rows(out)
+    th = 2 * np.pi * np.arange(60) / 59
+    check_path_rows(rows, np.stack([5 + 0.5 * np.cos(th), 1.5 + 0.5 * np.sin(th)], -1))
+    assert "path: 60/60" in err  # progress for long paths on stderr
+
+
+def test_path_from_csv_file(capsys, tmp_path):
+    src = Path(__file__).resolve().parents[1] / "examples" / "path.csv"
+    out = tmp_path / "from_csv.csv"
+    code, obj, _ = run(capsys, "path", "--csv", src, "--out", out)
+    assert code == 0
+    targets = np.loadtxt(src, delimiter=",", skiprows=1)
+    assert obj["points"] == len(targets) == obj["solved"]
+    check_path_rows(read_rows(out), targets)
+
+
+def test_path_with_failed_waypoints_exits_1_with_the_summary(capsys, tmp_path):
+    out = tmp_path / "partly.csv"
+    code, obj, _ = run(capsys, "path", "--line", 5, 1, 8, 1, "--points", 5, "--out", out)
+    assert code == 1
+    assert obj["status"] == "error" and obj["error"]["code"] == "unreachable"
+    assert "waypoint 2" in obj["error"]["message"]
+    assert obj["points"] == 5 and obj["solved"] == 2 and obj["failed"] == {"unreachable": 3}
+    assert obj["file"] == str(out)
+    rows = read_rows(out)
+    assert [r["status"] for r in rows] == ["ok", "ok", "unreachable", "unreachable", "unreachable"]
+    check_path_rows(rows, np.linspace([5, 1], [8, 1], 5))
+    # the points that fail are truly out of reach: farther from joint 1 than the reach 5
+    assert all(np.hypot(float(r["x"]) - 1, float(r["y"])) > 5 for r in rows[2:])
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("a,b\n1,2\n", "header must name columns x and y"),
+        ("x,y\n5,1\n5,abc\n", "line 3: y must be a finite number, got 'abc'"),
+        ("x,y\nnan,1\n", "line 2: x must be a finite number, got 'nan'"),
+        ("x,y\n", "no waypoints"),
+        ("", "no header"),
+    ],
+)
+def test_path_csv_errors_name_the_line(capsys, tmp_path, text, needle):
+    src = tmp_path / "bad.csv"
+    src.write_text(text, encoding="utf-8")
+    code, obj, _ = run(capsys, "path", "--csv", src, "--out", tmp_path / "o.csv")
+    assert_error(code, obj, "invalid_parameters")
+    assert needle in obj["error"]["message"]
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_path_other_invalid_requests(capsys, tmp_path):
+    code, obj, _ = run(capsys, "path", "--csv", tmp_path / "none.csv", "--out", tmp_path / "o.csv")
+    assert_error(code, obj, "invalid_parameters")
+    code, obj, _ = run(capsys, "path", "--circle", 4, 1, 0, "--out", tmp_path / "o.csv")
+    assert_error(code, obj, "invalid_parameters")
+    assert "radius" in obj["error"]["message"]
+    code, obj, _ = run(capsys, "path", "--line", 5, 1, 4, 2, "--out", tmp_path)
+    assert_error(code, obj, "invalid_parameters")
+    blocker = tmp_path / "a_file"
+    blocker.write_text("", encoding="utf-8")
+    code, obj, _ = run(capsys, "path", "--line", 5, 1, 4, 2, "--out", blocker / "o.csv")
+    assert_error(code, obj, "invalid_parameters")
+    assert obj["error"]["message"].startswith("--out: cannot write")
+
+
+# --------------------------------------------------------------------------------------
+# demo
+
+
+def test_demo_writes_everything_and_confirms_every_point(capsys, tmp_path):
+    out = tmp_path / "demo"
+    code, obj, _ = run(capsys, "demo", "--out", out, "--points", 3)
+    assert code == 0 and obj["status"] == "ok"
+    assert set(obj) == {"status", "out_dir", "cases", "files"}
+    assert [c["name"] for c in obj["cases"]] == ["unloaded", "loaded"]
+    assert obj["cases"][0]["force"] == [0.0, 0.0] and obj["cases"][1]["force"] == [0.0, -0.05]
+    for case in obj["cases"]:
+        assert case["points"] == case["solved"] == 3 and case["failed"] == {}
+        assert case["max_endpoint_error"] < 1e-8
+        rows = read_rows(case["file"])
+        targets = np.array([[float(r["x"]), float(r["y"])] for r in rows])
+        check_path_rows(rows, targets)
+        # the path starts where the paper's q0 puts the end-point
+        assert np.allclose(targets[0], kinematics.endpoint(ARM3, np.array(PAPER_Q0)), atol=1e-12)
+    names = sorted(Path(f).name for f in obj["files"])
+    assert names == sorted(p.name for p in out.iterdir())
+    for n in ("fig2_", "fig3_", "fig4_", "fig5_", "fig6_", "demo_arm"):
+        assert any(name.startswith(n) for name in names), n
+    for f in obj["files"]:
+        if f.endswith(".png"):
+            assert Path(f).read_bytes()[:8] == PNG_MAGIC
+
+
+def test_demo_table_and_failure(capsys, tmp_path):
+    assert main(["demo", "--out", str(tmp_path / "d"), "--points", "2", "--no-figures"]) == 0
+    out, _ = capsys.readouterr()
+    assert "every waypoint confirmed by simulation" in out and "q1[deg]" in out
+    # a load that buckles the arm: the demo says so and exits 1
+    code, obj, _ = run(
+        capsys, "demo", "--out", tmp_path / "d2", "--points", 2, "--no-figures", "--force", 0, -3
+    )
+    assert code == 1 and obj["status"] == "error"
+    assert obj["cases"][0]["solved"] == 2 and obj["cases"][1]["solved"] < 2
+    assert obj["error"]["code"] == next(iter(obj["cases"][1]["failed"]))
+
+
+# --------------------------------------------------------------------------------------
 # figures
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -526,6 +1002,3 @@ def test_installed_console_script():
         [exe, "control-law", "nan", "--json"], capture_output=True, text=True, timeout=60
     )
     assert r.returncode == 2 and json.loads(r.stdout)["error"]["code"] == "invalid_parameters"
-
-
-_ = csv  # used by the path tests below

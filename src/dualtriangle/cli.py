@@ -45,6 +45,10 @@ DEMO_DIR = "dualtriangle-demo"
 DEMO_Q0 = (-0.1, 0.1, 0.1)
 #: Load of the demo's loaded run (end-point force, units k b).
 DEMO_FORCE = (0.0, -0.05)
+#: The demo path ends this fraction of the reach away from joint 1, at 45 degrees.
+DEMO_END_FRACTION = 0.85
+#: Paths with at least this many waypoints report progress on stderr.
+PROGRESS_MIN_POINTS = 50
 
 
 # --------------------------------------------------------------------------------------
@@ -548,7 +552,10 @@ def _cmd_figures(args) -> _Report:
     def progress(path):
         print(f"figures: wrote {path}", file=sys.stderr, flush=True)
 
-    files = [str(f) for f in make_figures(Path(args.out), which=which, progress=progress)]
+    try:
+        files = [str(f) for f in make_figures(Path(args.out), which=which, progress=progress)]
+    except OSError as exc:
+        raise _cannot_write(exc.filename or args.out, exc) from None
     payload = {"status": "ok", "files": files}
     return _Report(payload, f"wrote {len(files)} files:\n" + "\n".join(f"  {f}" for f in files))
 
@@ -730,7 +737,7 @@ class _Progress:
         self.last = -1
 
     def __call__(self, i: int, n: int) -> None:
-        if not self.enabled or n < 20:
+        if not self.enabled or n < PROGRESS_MIN_POINTS:
             return
         done = i + 1 if i < n else n
         if self.tty:
@@ -816,7 +823,18 @@ def _path_arrays(res, n: int, m: int) -> dict:
     return {"status": status, "q": q, "delta": delta, "rest_lengths": rest, "endpoint_error": err}
 
 
+def _cannot_write(path, exc: OSError) -> DualTriangleError:
+    return invalid(f"--out: cannot write {str(path)!r}: {exc.strerror or exc}")
+
+
 def _write_path_csv(path: Path, targets: np.ndarray, arr: dict, n: int) -> None:
+    try:
+        _write_path_csv_unchecked(path, targets, arr, n)
+    except OSError as exc:
+        raise _cannot_write(path, exc) from None
+
+
+def _write_path_csv_unchecked(path: Path, targets: np.ndarray, arr: dict, n: int) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
@@ -871,17 +889,12 @@ def _run_path(arm, targets, force, q0, objective, out: Path, progress) -> _PathR
         i = int(np.flatnonzero(~ok)[0])
         code = str(arr["status"][i])
         msgs = getattr(res, "messages", None)
-        detail = ""
-        if msgs is not None:
-            detail = str(np.asarray(msgs, dtype=object).reshape(m)[i])
-        elif isinstance(getattr(res, "message", None), str):
-            detail = res.message
-        x, y = targets[i]
+        detail = str(np.asarray(msgs, dtype=object).reshape(m)[i]) if msgs is not None else ""
+        x, y = (float(v) for v in targets[i])
         first = (
             code,
-            f"waypoint {i} ({x!r}, {y!r}) failed: {code}"
-            + (f": {detail}" if detail else "")
-            + f"; {summary['solved']} of {m} waypoints solved",
+            f"waypoint {i} at ({x!r}, {y!r}) failed: {detail or code}; "
+            f"{summary['solved']} of {m} waypoints solved",
         )
     return _PathRun(targets, arr, summary, first)
 
@@ -930,21 +943,20 @@ def _cmd_path(args) -> _Report:
 
 
 def _demo_path(arm, q0, m: int) -> np.ndarray:
-    """An arc of m waypoints from the end-point at q0, upwards around joint 1.
+    """m waypoints on a straight line from the end-point at q0 into the upper workspace.
 
-    The arc keeps the distance from joint 1 of the start point and turns by 0.6 rad, which for
-    the paper's arm (reach 5 b) lifts the end-point from about (5.97, -0.10) over (5.4, 2.2).
+    The line ends at :data:`DEMO_END_FRACTION` of the reach from joint 1, at 45 degrees; for
+    the paper's arm (joint 1 at (1, 0), reach 5 b) that is from (5.985, -0.100) to
+    (4.005, 3.005), a move that bends every joint while all rest lengths stay positive
+    (smallest 0.19 b loaded) and the loaded chain keeps a load margin above 3.8.
     """
     from .kinematics import endpoint
 
     p0 = np.asarray(endpoint(arm, np.asarray(q0, dtype=float)), dtype=float)
     c = np.array([arm.base_offset, 0.0])
-    r = float(np.hypot(*(p0 - c)))
-    phi0 = math.atan2(p0[1] - c[1], p0[0] - c[0])
-    phi = phi0 + np.linspace(0.0, 0.6, m)
-    # a little inside the start radius, so the arm is never stretched to its workspace edge
-    rr = r * (1.0 - 0.05 * np.sin(np.linspace(0.0, math.pi, m)))
-    return np.stack([c[0] + rr * np.cos(phi), c[1] + rr * np.sin(phi)], axis=-1)
+    end = c + DEMO_END_FRACTION * arm.reach * np.array([math.sqrt(0.5), math.sqrt(0.5)])
+    s = np.linspace(0.0, 1.0, m)[:, None]
+    return (1.0 - s) * p0 + s * end
 
 
 def _demo_figure(arm, runs: dict, out: Path) -> Path:
@@ -1032,7 +1044,10 @@ def _cmd_demo(args) -> _Report:
         raise invalid(f"--out must be a folder, got the file {args.out!r}")
     if not args.no_figures:
         _need_matplotlib("demo (figures; use --no-figures for the CSV files only)")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _cannot_write(out, exc) from None
     targets = _demo_path(arm, q0, args.points)
     runs: dict[str, tuple[_PathRun, tuple]] = {}
     for name, force in (("unloaded", (0.0, 0.0)), ("loaded", tuple(load))):

@@ -35,6 +35,7 @@ from pathlib import Path
 
 from .errors import invalid
 from .manipulator import Manipulator
+from .redundancy import OBJECTIVES as _SOLVER_OBJECTIVES
 from .segment import Segment
 
 __all__ = [
@@ -53,8 +54,8 @@ __all__ = [
 #: Defaults of the uniform symmetric arm (the paper's example, b = 1, k = 1), shared with the CLI.
 DEFAULTS = {"n_segments": 3, "a": 1.1, "b": 1.0, "k": 1.0, "L0": 0.7}
 
-#: Redundancy-resolution objectives (issue 3), shared with the CLI.
-OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
+#: Redundancy-resolution objectives (issue 3), re-exported for the CLI.
+OBJECTIVES = _SOLVER_OBJECTIVES
 
 _UNIFORM_KEYS = ("n_segments", "a", "b", "k", "L0")
 _TOP_KEYS = (*_UNIFORM_KEYS, "segments", "q0", "force", "objective")
