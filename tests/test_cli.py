@@ -197,6 +197,8 @@ def test_control_law_joint_limit(capsys, factor):
     assert qlim == pytest.approx(math.pi - 2 * math.atan(1.1))
     code, obj, _ = run(capsys, "control-law", repr(factor * qlim), "--L0", 2)
     assert_error(code, obj, "joint_limits")
+    assert "np." not in obj["error"]["message"]  # plain numbers, not NumPy reprs
+    assert repr(factor * qlim) in obj["error"]["message"]
     # just inside the limit is a valid request (L0 = 2 keeps both rest lengths positive there)
     q_in = math.copysign(qlim * (1 - 1e-9), factor)
     code, obj, _ = run(capsys, "control-law", repr(q_in), "--L0", 2)
@@ -903,12 +905,16 @@ def test_demo_writes_everything_and_confirms_every_point(capsys, tmp_path):
     assert set(obj) == {"status", "out_dir", "cases", "files"}
     assert [c["name"] for c in obj["cases"]] == ["unloaded", "loaded"]
     assert obj["cases"][0]["force"] == [0.0, 0.0] and obj["cases"][1]["force"] == [0.0, -0.05]
+    assert obj["cases"][0]["min_load_margin"] is None  # no load, nothing to scale
+    assert obj["cases"][1]["min_load_margin"] > 1
     for case in obj["cases"]:
         assert case["points"] == case["solved"] == 3 and case["failed"] == {}
         assert case["max_endpoint_error"] < 1e-8
         rows = read_rows(case["file"])
         targets = np.array([[float(r["x"]), float(r["y"])] for r in rows])
         check_path_rows(rows, targets)
+        rest = [float(r[f"L{i}{j}"]) for r in rows for i in (1, 2, 3) for j in (1, 2)]
+        assert case["min_rest_length"] == min(rest) > 0
         # the path starts where the paper's q0 puts the end-point
         assert np.allclose(targets[0], kinematics.endpoint(ARM3, np.array(PAPER_Q0)), atol=1e-12)
     names = sorted(Path(f).name for f in obj["files"])

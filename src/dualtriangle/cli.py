@@ -158,7 +158,10 @@ def _arm_options(*, q0: bool = True, objective: bool = True, force: bool = True,
             nargs="+",
             default=None,
             metavar="Q",
-            help="initial configuration, one angle per segment, rad (default: straight, q = 0)",
+            help=(
+                "initial configuration, one angle per segment, rad (default: straight, q = 0); "
+                "list it after any positional arguments"
+            ),
         )
     if objective:
         g.add_argument(
@@ -252,8 +255,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="inverse kinematics with redundancy resolution",
         description="Configuration q that puts the end-point at (X, Y), by the chosen objective.",
     )
-    p.add_argument("x", type=_finite, metavar="X")
-    p.add_argument("y", type=_finite, metavar="Y")
+    p.add_argument("x", type=_finite, metavar="X", help="target end-point x (units of b)")
+    p.add_argument("y", type=_finite, metavar="Y", help="target end-point y (units of b)")
     p.set_defaults(handler=_cmd_ik)
 
     p = sub.add_parser(
@@ -265,8 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Delta per segment, rest lengths; stability and load margin; simulated from q0."
         ),
     )
-    p.add_argument("x", type=_finite, metavar="X")
-    p.add_argument("y", type=_finite, metavar="Y")
+    p.add_argument("x", type=_finite, metavar="X", help="target end-point x (units of b)")
+    p.add_argument("y", type=_finite, metavar="Y", help="target end-point y (units of b)")
     p.set_defaults(handler=_cmd_solve)
 
     p = sub.add_parser(
@@ -363,7 +366,12 @@ def _exit_for(code: str) -> int:
     return 2 if code == "invalid_parameters" else 1
 
 
+# NumPy >= 2 writes scalars as np.float64(1.5) in repr(); messages are for people.
+_NUMPY_SCALAR_REPR = re.compile(r"np\.(?:float|int|uint|bool_?)\d*\(([^()]*)\)")
+
+
 def _error_report(code: str, message: str, extra: dict | None = None, text: str = "") -> _Report:
+    message = _NUMPY_SCALAR_REPR.sub(r"\1", message)
     payload = {"status": "error", "error": {"code": code, "message": message}}
     if extra:
         payload.update(extra)
@@ -820,7 +828,15 @@ def _path_arrays(res, n: int, m: int) -> dict:
     if err is None and sim is not None:
         err = sim.endpoint_error
     err = np.asarray(err, dtype=float).reshape(m)
-    return {"status": status, "q": q, "delta": delta, "rest_lengths": rest, "endpoint_error": err}
+    margin = np.asarray(getattr(res, "load_margin", np.full(m, np.nan)), dtype=float).reshape(m)
+    return {
+        "status": status,
+        "q": q,
+        "delta": delta,
+        "rest_lengths": rest,
+        "endpoint_error": err,
+        "load_margin": margin,
+    }
 
 
 def _cannot_write(path, exc: OSError) -> DualTriangleError:
@@ -1063,9 +1079,23 @@ def _cmd_demo(args) -> _Report:
         print("demo: drawing figures ...", file=sys.stderr, flush=True)
         files.append(str(_demo_figure(arm, runs, out)))
         files += [str(f) for f in make_figures(out)]
-    cases = [
-        {"name": name, "force": list(force), **run.summary} for name, (run, force) in runs.items()
-    ]
+    cases = []
+    for name, (run, force) in runs.items():
+        arr = run.arrays
+        ok = arr["status"] == OK
+        margins = arr["load_margin"][ok]
+        margins = margins[np.isfinite(margins)]
+        cases.append(
+            {
+                "name": name,
+                "force": list(force),
+                **run.summary,
+                # smallest rest length over the confirmed waypoints, and their smallest load
+                # margin (null: no waypoint ever loses stability under a larger load)
+                "min_rest_length": float(arr["rest_lengths"][ok].min()) if ok.any() else None,
+                "min_load_margin": float(margins.min()) if margins.size else None,
+            }
+        )
     all_ok = all(run.first_error is None for run, _ in runs.values())
     lines = [
         f"dualtriangle demo: {arm.n}-segment arm, a = {_fmt(arm.segments[0].a1)}, "
@@ -1073,13 +1103,16 @@ def _cmd_demo(args) -> _Report:
         f"objective {objective}; every waypoint solved from the previous one and confirmed by "
         "releasing the simulated chain from there"
     ]
-    for name, (run, force) in runs.items():
-        s = run.summary
+    for case, (run, _) in zip(cases, runs.values(), strict=True):
+        force = case["force"]
+        margin = case["min_load_margin"]
         lines.append("")
         lines.append(
-            f"{name} (F = ({_fmt(force[0])}, {_fmt(force[1])})): "
-            f"{s['solved']}/{s['points']} confirmed, "
-            f"largest end-point error {_fmt(s['max_endpoint_error'], 3)} b"
+            f"{case['name']} (F = ({_fmt(force[0])}, {_fmt(force[1])})): "
+            f"{case['solved']}/{case['points']} confirmed, "
+            f"largest end-point error {_fmt(case['max_endpoint_error'], 3)} b, "
+            f"smallest rest length {_fmt(case['min_rest_length'], 3)} b"
+            + (f", smallest load margin x{_fmt(margin, 3)}" if margin is not None else "")
         )
         lines += _demo_table(run, arm.n)
     lines.append("")
