@@ -1052,9 +1052,10 @@ def _cmd_demo(args) -> _Report:
     if q0 is None:
         q0 = DEMO_Q0 if arm.n == 3 else tuple(0.1 * (-1) ** (i + 1) for i in range(arm.n))
     objective = cfg.resolve_objective(config, args.objective)
-    load = cfg.resolve_force(config, args.force)
-    if load == (0.0, 0.0):
-        load = DEMO_FORCE
+    # the loaded run's force: the flag, else the file's force, else DEMO_FORCE
+    load = DEMO_FORCE
+    if args.force is not None or (config is not None and config.force is not None):
+        load = cfg.resolve_force(config, args.force)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise invalid(f"--out must be a folder, got the file {args.out!r}")
