@@ -324,3 +324,15 @@ def test_bad_inputs_raise():
 def test_segment_is_frozen():
     with pytest.raises(AttributeError):
         PAPER.a1 = 2.0
+
+
+def test_threshold_triple_root_is_one_equilibrium():
+    # at the eq. (2) threshold K(0) = k (L0 b - 2 (b^2 - a^2)) = 1.5 - 1.5 = 0: M has a triple
+    # root at q = 0 (M ~ q^3), which rounding must not split into three equilibria
+    seg = Segment.symmetric(a=0.5, L0=1.5)
+    res = sg.equilibria(seg, (1.5, 1.5))
+    assert len(res.equilibria) == 1
+    assert abs(res.equilibria[0].q) < 1e-9
+    assert abs(res.equilibria[0].stiffness) < 1e-12
+    # just below the threshold the pitchfork has opened: three equilibria again
+    assert len(sg.equilibria(Segment.symmetric(a=0.5, L0=1.4999), (1.4999, 1.4999)).q) == 3

@@ -442,6 +442,7 @@ def equilibria(
         if abs(fn[j]) <= tol and all(abs(nodes[j] - x) > 1e-9 for x in roots):
             roots.append(nodes[j])
     roots.sort()
+    roots = _merge_degenerate(roots, f, tol)
     eqs = []
     for x in roots:
         K = kfun(x)
@@ -449,6 +450,27 @@ def equilibria(
     return EquilibriaResult(
         equilibria=tuple(eqs), rest_lengths=(float(r[0]), float(r[1])), m_ext=m_ext
     )
+
+
+def _merge_degenerate(roots: list[float], f, tol: float) -> list[float]:
+    """Merge roots that rounding split off one multiple root.
+
+    Exactly at the eq. (2) threshold ``M(q)`` has a triple root at 0; rounding of ``K(0)``
+    at the 1e-16 level turns it into three roots a few 1e-6 rad apart with ``|f|`` below
+    ``tol`` all the way between them. Consecutive roots with ``|f| <= tol`` on a fine sample
+    of the interval between them are one equilibrium: keep the one where ``|f|`` is smallest.
+    """
+    if len(roots) < 2:
+        return roots
+    clusters = [[roots[0]]]
+    for x in roots[1:]:
+        lo = clusters[-1][-1]
+        probe = np.linspace(lo, x, 17)
+        if np.all(np.abs([f(t) for t in probe]) <= tol):
+            clusters[-1].append(x)
+        else:
+            clusters.append([x])
+    return [min(c, key=lambda t: (abs(f(t)), abs(t))) for c in clusters]
 
 
 # --------------------------------------------------------------------------------------
@@ -553,15 +575,15 @@ def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
     message = ""
     if np.any(beyond):
         x = q[beyond].flat[0]
-        message = f"q = {x!r} rad is at or beyond the joint limit |q| < {qlim!r} rad"
+        message = f"q = {float(x)!r} rad is at or beyond the joint limit |q| < {qlim!r} rad"
     elif np.any(singular):
         x = q[singular].flat[0]
-        message = f"dM/dDelta = 0 at q = {x!r} rad: the angle cannot be controlled by Delta"
+        message = f"dM/dDelta = 0 at q = {float(x)!r} rad: the angle cannot be controlled by Delta"
     elif np.any(nonpos):
         i = np.flatnonzero(nonpos.ravel())[0]
         message = (
-            f"rest lengths {rest.reshape(-1, 2)[i].tolist()} for q = {q.ravel()[i]!r} rad, "
-            f"m_ext = {m_ext.ravel()[i]!r} are not all positive"
+            f"rest lengths {rest.reshape(-1, 2)[i].tolist()} for q = {float(q.ravel()[i])!r} rad, "
+            f"m_ext = {float(m_ext.ravel()[i])!r} are not all positive"
         )
     return ControlLawResult(
         q=q,
