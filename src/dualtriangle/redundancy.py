@@ -1,0 +1,1065 @@
+"""Redundancy resolution: from an initial configuration q0 to a target end-point (paper eq. 6-16).
+
+Objectives (paper Sec. III), selected by name:
+
+- ``"sum-abs"``: minimise ``sum_i |q_i - q0_i|`` (objective a);
+- ``"max-abs"``: minimise ``max_i |q_i - q0_i|`` (objective b);
+- ``"min-norm"``: minimise ``sum_i (q_i - q0_i)^2`` exactly on the nonlinear constraint
+  ``p(q) = target`` (objective c without the linearisation);
+- ``"linearized"``: the paper's single step, eq. (16), ``dq = J^T (J J^T)^-1 dp`` at q0.
+
+For n = 3 the first three are solved to the GLOBAL optimum over both inverse-kinematics
+branches and the whole admissible range by array code over the whole batch of targets (see
+:func:`ik` for the method and what it guarantees); n = 1 and n = 2 have at most two solutions
+and are solved in closed form; n >= 4 uses multi-start SLSQP (a local optimum, the best of a
+fixed set of starts).
+
+Admissible means ``|q_i| < q_lim_i`` for every joint (open set). Where the best admissible value
+is only approached at a limit, the returned point lies inside the limit by at most 1e-12 rad
+(in practice by about 1e-13 rad).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import OK, as_finite_array, invalid
+from .kinematics import endpoint, jacobian
+from .manipulator import Manipulator
+
+__all__ = [
+    "OBJECTIVES",
+    "IKResult",
+    "ik",
+    "linearized_step",
+    "objective_value",
+    "workspace_radii",
+]
+
+#: Objective names accepted by :func:`ik`.
+OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
+
+#: Targets within this many units of b of the workspace boundary count as reachable.
+REACH_TOL = 1e-12
+#: Solutions at a joint limit are returned this far inside it (rad); must be < 1e-12.
+LIMIT_MARGIN = 1e-13
+#: eq. (16) is declared singular when cond(J J^T) exceeds this.
+COND_MAX = 1e12
+#: Default number of grid points per inverse-kinematics branch per arc of q1 (n = 3).
+DEFAULT_GRID_POINTS = 64
+#: Smallest accepted ``grid_points``.
+MIN_GRID_POINTS = 16
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Result of :func:`ik`.
+
+    For a single target (shape (2,)) the fields are scalars / 1-D arrays (``status`` a str,
+    ``success`` a bool, ``objective_value`` a float, ``branch`` an int); for a batch (N, 2)
+    they carry a leading N axis (``status`` an object array of str).
+
+    Attributes
+    ----------
+    q : ndarray, shape (..., n)
+        Joint angles (rad). NaN where the status is not ``"ok"``, except for ``"linearized"``
+        landing beyond the limits, where it is the point its step lands on.
+    objective : str
+        The objective's name.
+    objective_value : ndarray, shape (...)
+        The named objective at q: ``sum |dq|``, ``max |dq|``, ``sum dq^2``
+        (``"linearized"``: ``sum dq^2`` of its step); NaN where q is NaN.
+    endpoint : ndarray, shape (..., 2)
+        ``p(q)``; for ``"linearized"`` the point where the step lands (not the target).
+    branch : ndarray of int, shape (...)
+        n = 3: +1 when ``q3 >= 0``, -1 when ``q3 < 0``; 0 for other n and where q is NaN
+        (JSON: null).
+    success : ndarray of bool or bool
+        ``status == "ok"``.
+    status : ndarray of str or str
+        ``"ok"``, ``"unreachable"``, ``"joint_limits"`` or ``"singular_jacobian"``.
+    message : str
+        Explanation of the first failure; ``""`` when every target succeeded.
+    target : ndarray, shape (..., 2)
+    q0 : ndarray, shape (n,)
+    """
+
+    q: np.ndarray
+    objective: str
+    objective_value: np.ndarray
+    endpoint: np.ndarray
+    branch: np.ndarray
+    success: np.ndarray | bool
+    status: np.ndarray | str
+    message: str
+    target: np.ndarray
+    q0: np.ndarray
+
+
+# --------------------------------------------------------------------------------------
+# Small public helpers
+
+
+def _check_objective(objective) -> str:
+    if not isinstance(objective, str) or objective not in OBJECTIVES:
+        raise invalid(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
+    return objective
+
+
+def objective_value(objective: str, q, q0) -> np.ndarray:
+    """The named objective of the joint increments ``dq = q - q0``.
+
+    Parameters
+    ----------
+    objective : str
+        One of :data:`OBJECTIVES`; ``"linearized"`` is scored like ``"min-norm"``.
+    q : array_like, shape (..., n)
+    q0 : array_like, shape (n,)
+
+    Returns
+    -------
+    value : ndarray, shape (...)
+        ``sum |dq|`` (sum-abs), ``max |dq|`` (max-abs), ``sum dq^2`` (min-norm, linearized).
+    """
+    objective = _check_objective(objective)
+    dq = np.asarray(q, dtype=float) - np.asarray(q0, dtype=float)
+    if objective == "sum-abs":
+        return np.sum(np.abs(dq), axis=-1)
+    if objective == "max-abs":
+        return np.max(np.abs(dq), axis=-1)
+    return np.sum(dq * dq, axis=-1)
+
+
+def workspace_radii(arm: Manipulator) -> tuple[float, float]:
+    """Annulus around joint 1 that the end-point reaches, ignoring the joint limits.
+
+    Returns
+    -------
+    r_min, r_max : float
+        ``r_max = sum l_i``, ``r_min = max(0, 2 max l_i - sum l_i)``.
+    """
+    l = arm.link_lengths
+    total = float(l.sum())
+    return max(0.0, 2.0 * float(l.max()) - total), total
+
+
+def _length_scale(arm: Manipulator) -> float:
+    """The unit b of the tolerances: the largest triangle height of the chain."""
+    return max(max(s.b1, s.b2) for s in arm.segments)
+
+
+def _jjt_inverse(J):
+    """``(J J^T)^-1`` of 2 x n Jacobians and ``cond(J J^T)``, shape (..., 2, 2) and (...)."""
+    A = J @ np.swapaxes(J, -1, -2)
+    a, b, d = A[..., 0, 0], A[..., 0, 1], A[..., 1, 1]
+    det = a * d - b * b
+    tr = a + d
+    lam_max = 0.5 * (tr + np.sqrt(np.maximum((a - d) ** 2 + 4.0 * b * b, 0.0)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # lam_min = det / lam_max avoids the cancellation of (tr - sqrt(...)) / 2
+        cond = np.where(det > 0.0, lam_max * lam_max / np.where(det > 0, det, 1.0), np.inf)
+        inv = np.stack([np.stack([d, -b], -1), np.stack([-b, a], -1)], -2) / det[..., None, None]
+    return inv, cond
+
+
+def linearized_step(arm: Manipulator, q0, target) -> np.ndarray:
+    """The paper's linearised minimum-norm step, eq. (16), exactly as printed.
+
+    ``dq = J^T (J J^T)^-1 dp`` with ``J = J(q0)`` (eq. 9) and ``dp = target - p(q0)``: the
+    solution of the KKT system eq. (14) of the linearised problem eq. (10)-(11).
+
+    Parameters
+    ----------
+    arm : Manipulator
+    q0 : array_like, shape (n,)
+    target : array_like, shape (..., 2)
+
+    Returns
+    -------
+    dq : ndarray, shape (..., n)
+        NaN where ``J J^T`` is exactly singular (e.g. q0 = 0, or n = 1); use
+        ``ik(..., objective="linearized")`` for a status (it also flags ill-conditioned
+        ``J J^T``, cond > 1e12, as ``singular_jacobian``).
+    """
+    q0 = arm.check_q("q0", q0)
+    target = as_finite_array("target", target, shape_tail=(2,))
+    J = jacobian(arm, q0)
+    inv, _ = _jjt_inverse(J)
+    dp = target - endpoint(arm, q0)
+    with np.errstate(invalid="ignore"):
+        lam = dp @ inv.T  # (J J^T)^-1 is symmetric
+        return lam @ J
+
+
+# --------------------------------------------------------------------------------------
+# n = 3: exact global solver over the whole batch
+#
+# The solution set of p(q) = T is a curve in joint space. Parametrise it by joint 1: with
+# T - P1 = r (cos psi, sin psi) and u = q1 - psi, joint 2 sits at distance d from T,
+# d^2 = r^2 + l1^2 - 2 l1 r cos u, and the closed form of eq. (7) gives (q2, q3) on the two
+# branches. With w = 1 - C3 = ((l2 + l3)^2 - d^2) / (2 l2 l3) (so C3 = cos q3):
+#   w = K (cos u - cos u_f) + w_f,  K = l1 r / (l2 l3),
+# anchored at u_f = +-alpha_hi, the reach fold d = l2 + l3 (w_f = 0), or at u_f = +-pi with
+# w_f = w(pi) > 0 when there is no fold. Writing cos u - cos u_f in terms of e = u - u_f
+# (carried without cancellation from the fold) keeps w, hence q3 = acos(1 - w), which is
+# sqrt-sensitive at the fold, accurate to full relative precision right up to the fold; an
+# error in w moves the end-point only linearly, by ~1e-16 b.
+# The q3 limit |q3| < L3 is w < W3 = 1 - cos L3: since w is monotone in |u|, joint 3 is
+# admissible exactly on |u| >= alpha_3. So the q3- and q1-admissible part of the curve is at
+# most 4 pieces in u ("arcs"): alpha_3 <= +-u <= alpha_hi, cut by the q1 window; only the q2
+# limit remains to be located numerically.
+
+
+def _half_angle(one_minus_c, one_plus_c):
+    """``acos(c)`` from ``1 - c`` and ``1 + c`` (accurate near c = +-1; clipped to [0, pi])."""
+    return 2.0 * np.arctan2(
+        np.sqrt(np.maximum(one_minus_c, 0.0)), np.sqrt(np.maximum(one_plus_c, 0.0))
+    )
+
+
+def _wrap(angle):
+    """Wrap to (-pi, pi] (as :func:`dualtriangle.kinematics.ik_given_q1`)."""
+    return np.pi - np.mod(np.pi - angle, _TWO_PI)
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """Flat list of smooth pieces of the admissible solution curve (one per arc and window).
+
+    A point of a piece at parameter s in [0, 1] has ``u = u_f + e`` with
+    ``e = estart + sigma * length * sin^2(pi s / 2)`` (s = 0 is the end on the fold side).
+    """
+
+    tgt: np.ndarray  # (P,) target index (pieces are sorted by it)
+    estart: np.ndarray  # e at s = 0 (exactly 0 when the piece starts at the fold)
+    sigma: np.ndarray  # +1 / -1
+    length: np.ndarray  # >= 0
+    cuf: np.ndarray  # cos u_f
+    suf: np.ndarray  # sin u_f
+    K: np.ndarray
+    wf: np.ndarray
+    r: np.ndarray
+    q1f: np.ndarray  # q1 = q1f + e
+
+    def take(self, idx):
+        return _Pieces(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
+
+    def column(self):
+        return _Pieces(*(getattr(self, f)[:, None] for f in self.__dataclass_fields__))
+
+
+def _n3_pieces(arm: Manipulator, T) -> _Pieces:
+    """Arcs of q1 on which the target is reachable with |q1| < L1 and |q3| < L3."""
+    l1, l2, l3 = (float(v) for v in arm.link_lengths)
+    L1, _, L3 = (float(v) for v in arm.joint_limits)
+    x = T[:, 0] - arm.base_offset
+    y = T[:, 1]
+    r = np.hypot(x, y)
+    tiny = r <= 1e-150 * _length_scale(arm)
+    psi = np.where(tiny, 0.0, np.arctan2(y, x))
+    s = l2 + l3
+    rs = np.where(tiny, 1.0, r)
+    # 1 -+ c_lo, c_lo = cos of the fold angle = (r^2 + l1^2 - (l2 + l3)^2) / (2 l1 r), factored
+    # so that they are accurate near the outer boundary r = l1 + l2 + l3 (where c_lo -> 1).
+    om = np.where(tiny, 2.0, (s - r + l1) * (s + r - l1) / (2.0 * l1 * rs))
+    op = np.where(tiny, 0.0, (r + l1 - s) * (r + l1 + s) / (2.0 * l1 * rs))
+    fold = op > 0.0
+    alpha_hi = np.where(fold, _half_angle(om, op), np.pi)
+    K = np.where(tiny, 0.0, l1 * r / (l2 * l3))
+    wf = np.where(fold, 0.0, np.maximum((s - r - l1) * (s + r + l1) / (2.0 * l2 * l3), 0.0))
+    omf = np.where(fold, np.maximum(om, 0.0), 2.0)  # 1 - cos u_f
+    opf = np.where(fold, op, 0.0)  # 1 + cos u_f
+    W3 = 2.0 * math.sin(0.5 * (L3 - LIMIT_MARGIN)) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(
+            K > 0.0, (W3 - wf) / np.where(K > 0.0, K, 1.0), np.where(wf <= W3, np.inf, -np.inf)
+        )
+    alpha3 = _half_angle(omf - g, opf + g)
+    Lw = L1 - LIMIT_MARGIN
+    cuf = np.where(fold, np.cos(alpha_hi), -1.0)
+    suf_pos = np.where(fold, np.sin(alpha_hi), 0.0)
+
+    cols = {k: [] for k in ("ok", "estart", "sigma", "length", "suf", "q1f")}
+    arc_ok = alpha3 <= alpha_hi
+    for sgn in (1.0, -1.0):
+        # arc sgn * u in [alpha3, alpha_hi]; the fold (or u = +-pi) at u_f = sgn * alpha_hi
+        a_lo = alpha3 if sgn > 0 else -alpha_hi
+        a_hi = alpha_hi if sgn > 0 else -alpha3
+        uf = sgn * alpha_hi
+        for k in (-1, 0, 1):
+            # q1 = psi + u - 2 pi k must lie in the window (-Lw, Lw)
+            lo = np.maximum(a_lo, -Lw - psi + _TWO_PI * k)
+            hi = np.minimum(a_hi, Lw - psi + _TWO_PI * k)
+            start = hi if sgn > 0 else lo
+            cols["ok"].append(arc_ok & (lo <= hi))
+            cols["estart"].append(start - uf)
+            cols["sigma"].append(np.full_like(r, -sgn))
+            cols["length"].append(hi - lo)
+            cols["suf"].append(sgn * suf_pos)
+            cols["q1f"].append(psi + uf - _TWO_PI * k)
+    ok = np.stack(cols["ok"], axis=1)  # (N, 6)
+    ti, si = np.nonzero(ok)  # row-major: sorted by target
+
+    def pick(name):
+        return np.stack(cols[name], axis=1)[ti, si]
+
+    return _Pieces(
+        tgt=ti,
+        estart=pick("estart"),
+        sigma=pick("sigma"),
+        length=pick("length"),
+        cuf=cuf[ti],
+        suf=pick("suf"),
+        K=K[ti],
+        wf=wf[ti],
+        r=r[ti],
+        q1f=pick("q1f"),
+    )
+
+
+def _sin2(s):
+    """The Chebyshev-like map ``sin^2(pi s / 2)``: ~ s^2 at s = 0, smooth through a fold."""
+    return np.sin((0.5 * np.pi) * s) ** 2
+
+
+def _curve(pc: _Pieces, m, links):
+    """Points of the solution curve (closed form, eq. 7), both branches.
+
+    Parameters
+    ----------
+    pc : _Pieces
+        Broadcasts against ``m`` (fields of shape (P, 1) for a grid, (M,) for points).
+    m : ndarray
+        ``sin^2(pi s / 2)`` of the parameter s.
+
+    Returns
+    -------
+    q1, q2p, q2m, q3p : ndarray
+        q1; q2 on branch +1 and -1; q3 on branch +1 (>= 0); branch -1 has ``q3 = -q3p``.
+        q2 lies in [-pi, pi].
+
+    Notes
+    -----
+    With ``u = u_f + e``: ``cos u - cos u_f = -cos u_f (1 - cos e) - sin u_f sin e`` has no
+    cancellation near the fold (e -> 0), and ``1 - cos e = 2 sin^2(e/2)``; then
+    ``w = 1 - C3 = K (cos u - cos u_f) + w_f``, ``S3 = sqrt(w (2 - w))``,
+    ``q3 = atan2(+-S3, C3)``. The direction of the target seen from joint 2, in the frame of
+    link 1, is ``(r cos u - l1, -r sin u)``; eq. (7)'s ``q2 = angle(v) - atan2(l3 S3, l2 + l3
+    C3) - q1`` is one atan2 of the complex product. Written with in-place operations (this is
+    the hot loop of the solver).
+    """
+    l1, l2, l3 = links
+    e = pc.length * m
+    e *= pc.sigma
+    e += pc.estart
+    h = 0.5 * e
+    sh = np.sin(h)
+    se = np.cos(h, out=h)
+    se *= sh
+    se *= 2.0  # sin e
+    ome = np.multiply(sh, sh, out=sh)
+    ome *= 2.0  # 1 - cos e
+    dcos = ome * (-pc.cuf)
+    tmp = pc.suf * se
+    dcos -= tmp  # cos u - cos u_f
+    su = np.multiply(pc.suf, ome, out=ome)
+    np.subtract(pc.suf, su, out=su)
+    np.multiply(pc.cuf, se, out=tmp)
+    su += tmp  # sin u = sin u_f cos e + cos u_f sin e
+    cu = np.add(pc.cuf, dcos, out=se)  # cos u
+    w = np.multiply(pc.K, dcos, out=dcos)
+    w += pc.wf
+    np.clip(w, 0.0, 2.0, out=w)
+    C3 = 1.0 - w
+    S3 = np.subtract(2.0, w, out=tmp)
+    S3 *= w
+    np.sqrt(S3, out=S3)
+    q3p = np.arctan2(S3, C3)
+    a = np.multiply(pc.r, cu, out=cu)
+    a -= l1
+    b = np.multiply(pc.r, su, out=su)
+    np.negative(b, out=b)
+    c = np.multiply(C3, l3, out=C3)
+    c += l2
+    d = np.multiply(S3, l3, out=S3)
+    bc = b * c
+    ad = a * d
+    ac = np.multiply(a, c, out=a)
+    bd = np.multiply(b, d, out=b)
+    y = bc - ad
+    x = ac + bd
+    q2p = np.arctan2(y, x)
+    np.add(bc, ad, out=y)
+    np.subtract(ac, bd, out=x)
+    q2m = np.arctan2(y, x)
+    q1 = np.add(pc.q1f, e, out=e)
+    return q1, q2p, q2m, q3p
+
+
+def _tangent(q2, q3, links):
+    """Null vector of the 2 x 3 Jacobian, ``t = J_row1 x J_row2`` (tangent of the curve).
+
+    ``t = (l2 l3 s3, -l1 l3 s23 - l2 l3 s3, l1 l2 s2 + l1 l3 s23)``; smooth
+    everywhere, also at the folds.
+    """
+    l1, l2, l3 = links
+    s2, s3, s23 = np.sin(q2), np.sin(q3), np.sin(q2 + q3)
+    t1 = l2 * l3 * s3
+    t2 = -l1 * l3 * s23 - t1
+    t3 = l1 * l2 * s2 + l1 * l3 * s23
+    return np.stack([t1, t2, t3], axis=-1)
+
+
+# Lipschitz constants of the "distance" D (objective, or its square root for min-norm) with
+# respect to the Euclidean norm of joint space, used to prune grid cells.
+_LIPSCHITZ = {"sum-abs": math.sqrt(3.0), "max-abs": 1.0, "min-norm": 1.0}
+# Factor bounding a cell's arc length by its chord: a circular arc is 1.5 times its chord
+# only when it turns by 171 degrees; within one cell (>= 16 per piece) the curve turns little.
+_ARC_OVER_CHORD = 1.5
+
+
+def _objective_D(objective, dq1, dq2, dq3):
+    """Objective f and the 1-Lipschitz-like D (= f, or sqrt f for min-norm)."""
+    a1, a2, a3 = np.abs(dq1), np.abs(dq2), np.abs(dq3)
+    if objective == "sum-abs":
+        f = a1 + a2 + a3
+        return f, f
+    if objective == "max-abs":
+        f = np.maximum(np.maximum(a1, a2), a3)
+        return f, f
+    f = dq1 * dq1 + dq2 * dq2 + dq3 * dq3
+    return f, np.sqrt(f)
+
+
+def _candidate_functions(objective, q, q0, limits, links):
+    """Functions whose sign changes along the curve bracket every candidate optimum.
+
+    All are continuous along the curve (smooth in s), so that each sign change in a grid cell
+    is a root that a bracketing method converges to superlinearly.
+
+    Parameters
+    ----------
+    q : ndarray, shape (M, 3)
+
+    Returns
+    -------
+    F : ndarray, shape (M, nf)
+        Kinks, stationary points of smooth pieces, and the limit boundaries
+        ``|q_i| - (q_lim_i - LIMIT_MARGIN)`` (the last three columns).
+    """
+    dq = q - q0
+    t = _tangent(q[:, 1], q[:, 2], links)
+    # limit boundaries LIMIT_MARGIN inside the limits, so that the refined point is admissible
+    lim = np.abs(q) - (limits - LIMIT_MARGIN)
+    if objective == "sum-abs":
+        # kinks dq_i = 0. On a smooth piece with sign pattern sigma = sign(dq), the derivative
+        # of sum |dq_i| along the curve is proportional to sigma . t: one smooth function per
+        # pattern (up to the overall sign), each bracketed on its own, so that a cell holding
+        # several kinks still shows the stationary point of every piece between them.
+        t1, t2, t3 = t[:, 0], t[:, 1], t[:, 2]
+        stat = np.stack([t1 + t2 + t3, t1 + t2 - t3, t1 - t2 + t3, t1 - t2 - t3], axis=1)
+        cols = [dq, stat, lim]
+    elif objective == "max-abs":
+        # kinks |dq_i| = |dq_j| (dq_i -+ dq_j = 0) and dq_i = 0; stationary |dq_i|: t_i = 0
+        i, j = np.array([0, 0, 1]), np.array([1, 2, 2])
+        cols = [dq, t, dq[:, i] - dq[:, j], dq[:, i] + dq[:, j], lim]
+    else:
+        # stationary points of sum dq^2: dq . t = 0
+        cols = [np.sum(dq * t, axis=1, keepdims=True), lim]
+    return np.concatenate(cols, axis=1)
+
+
+def _points_q(pc: _Pieces, s, branch, links):
+    """q (M, 3) at parameter s (M,) on the given branch (M,) of each piece (see :func:`_curve`)."""
+    q1, q2p, q2m, q3p = _curve(pc, _sin2(s), links)
+    plus = branch > 0
+    return np.stack([q1, np.where(plus, q2p, q2m), np.where(plus, q3p, -q3p)], axis=1)
+
+
+def _grid_phase(arm, T, q0, objective, G, offset):
+    """Grid, pruning and bracketing for a chunk of reachable targets.
+
+    Returns the brackets to refine and the admissible grid points within the tie tolerance
+    of the best grid value of their target (target indices shifted by ``offset``).
+    """
+    links = tuple(float(v) for v in arm.link_lengths)
+    limits = arm.joint_limits
+    L1, L2, L3 = (float(v) for v in limits)
+    pc = _n3_pieces(arm, T)
+    N = len(T)
+    s = np.linspace(0.0, 1.0, G)
+    q1, q2p, q2m, q3p = _curve(pc.column(), _sin2(s)[None, :], links)  # (P, G)
+    # shared by both branches: q1, |q3|, the q1 and q3 parts of the chord
+    ok13 = np.abs(q1) < L1
+    ok13 &= q3p < L3
+    dead13 = ~ok13[:, 1:] & ~ok13[:, :-1]
+    dq1 = q1 - q0[0]
+    d13 = np.diff(q1, axis=1)
+    d13 *= d13
+    dd3 = np.diff(q3p, axis=1)
+    dd3 *= dd3
+    d13 += dd3
+    lip = 0.5 * _LIPSCHITZ[objective] * _ARC_OVER_CHORD
+    if objective == "min-norm":
+        base = dq1 * dq1
+    elif objective == "sum-abs":
+        base = np.abs(dq1)
+    else:
+        adq1 = np.abs(dq1)
+    per = []
+    for q2, q3 in ((q2p, q3p), (q2m, -q3p)):
+        dq2 = q2 - q0[1]
+        dq3 = q3 - q0[2]
+        if objective == "min-norm":
+            f = dq2 * dq2
+            dq3 *= dq3
+            f += dq3
+            f += base
+            D = np.sqrt(f)
+        elif objective == "sum-abs":
+            f = np.abs(dq2)
+            f += np.abs(dq3, out=dq3)
+            f += base
+            D = f
+        else:
+            f = np.abs(dq2)
+            np.maximum(f, np.abs(dq3, out=dq3), out=f)
+            np.maximum(f, adq1, out=f)
+            D = f
+        ok2 = np.abs(q2) < L2
+        feas = ok2 & ok13
+        # Lipschitz lower bound of D over each cell (arc length <= _ARC_OVER_CHORD * chord)
+        chord = np.diff(q2, axis=1)
+        chord *= chord
+        chord += d13
+        np.sqrt(chord, out=chord)
+        chord *= -lip
+        LB = D[:, 1:] + D[:, :-1]
+        LB *= 0.5
+        LB += chord
+        # a cell with some joint beyond its limit at both ends is inadmissible throughout
+        # (at most one crossing of a limit per cell, as for every candidate function)
+        dead = ~ok2[:, 1:] & ~ok2[:, :-1]
+        dead |= dead13
+        per.append((q2, q3, f, D, feas, LB, dead))
+    # best admissible grid value per target (pieces are sorted by target)
+    U = np.full(N, np.inf)
+    V = np.full(N, np.inf)
+    if len(pc.tgt):
+        tgt_first = np.flatnonzero(np.r_[True, pc.tgt[1:] != pc.tgt[:-1]])
+        fm = np.minimum(*(np.where(x[4], x[2], np.inf).min(axis=1) for x in per))
+        V[pc.tgt[tgt_first]] = np.minimum.reduceat(fm, tgt_first)
+        U = np.sqrt(V) if objective == "min-norm" else V
+    Ut = U[pc.tgt][:, None]
+    Ut = Ut + 1e-12 * (1.0 + Ut)
+    Vt = (V + _tie_tol(V))[pc.tgt][:, None]
+    br_parts, near_parts = [], []
+    for bsign, (q2, q3, f, _, feas, LB, dead) in zip((1.0, -1.0), per, strict=True):
+        LB -= Ut
+        kp, kj = np.nonzero(~dead & (LB <= 0.0))
+        qa = np.stack([q1[kp, kj], q2[kp, kj], q3[kp, kj]], axis=1)
+        qb = np.stack([q1[kp, kj + 1], q2[kp, kj + 1], q3[kp, kj + 1]], axis=1)
+        Fa = _candidate_functions(objective, qa, q0, limits, links)
+        Fb = _candidate_functions(objective, qb, q0, limits, links)
+        ci, fi = np.nonzero(((Fa > 0) & (Fb < 0)) | ((Fa < 0) & (Fb > 0)))
+        br_parts.append(
+            (kp[ci], np.full(len(ci), bsign), fi, s[kj[ci]], s[kj[ci] + 1], Fa[ci, fi], Fb[ci, fi])
+        )
+        gp, gj = np.nonzero(feas & (f <= Vt))
+        near_parts.append(
+            (pc.tgt[gp] + offset, np.stack([q1[gp, gj], q2[gp, gj], q3[gp, gj]], axis=1), f[gp, gj])
+        )
+    bp, bbr, fi, sa, sb, ya, yb = (np.concatenate(x) for x in zip(*br_parts, strict=True))
+    bpc = pc.take(bp)
+    bpc = _Pieces(**{**bpc.__dict__, "tgt": bpc.tgt + offset})
+    near = tuple(np.concatenate(x) for x in zip(*near_parts, strict=True))
+    return bpc, bbr, fi, sa, sb, ya, yb, near
+
+
+def _tie_tol(V):
+    """Objective values within this of the best count as ties."""
+    return 1e-12 * (1.0 + np.where(np.isfinite(V), np.abs(V), 0.0))
+
+
+def _itp_refine(fun, a, b, ya, yb, eps):
+    """Vectorised ITP root bracketing (Oliveira & Takahashi 2021) of ``fun`` on [a, b].
+
+    Superlinear on smooth simple roots, never more than one step beyond bisection on any sign
+    change (also jumps). ``fun(idx, x)`` evaluates the brackets ``idx`` at ``x``. Returns
+    the final brackets, of width <= 2 eps (or adjacent floats).
+    """
+    a = a.copy()
+    b = b.copy()
+    # orient every bracket so that the function is negative at a
+    flip = ya > 0
+    sg = np.where(flip, -1.0, 1.0)
+    ya = ya * sg
+    yb = yb * sg
+    width0 = b - a
+    n_half = np.ceil(np.log2(np.maximum(width0, 2.0 * eps) / (2.0 * eps)))
+    n_max = n_half + 1.0
+    kappa1 = 0.2 / np.where(width0 > 0, width0, 1.0)
+    active = np.flatnonzero(width0 > 2.0 * eps)
+    j = 0
+    while len(active):
+        aa, bb, fa, fb = a[active], b[active], ya[active], yb[active]
+        w = bb - aa
+        xh = 0.5 * (aa + bb)
+        rad = eps * np.exp2(n_max[active] - j) - 0.5 * w
+        delta = kappa1[active] * w * w
+        xf = (fb * aa - fa * bb) / (fb - fa)
+        sig = np.sign(xh - xf)
+        xt = np.where(delta <= np.abs(xh - xf), xf + sig * delta, xh)
+        x = np.where(np.abs(xt - xh) <= rad, xt, xh - sig * rad)
+        y = fun(active, x) * sg[active]
+        pos = y > 0
+        neg = y < 0
+        zero = ~pos & ~neg
+        a[active] = np.where(neg | zero, x, aa)
+        ya[active] = np.where(neg | zero, y, fa)
+        b[active] = np.where(pos | zero, x, bb)
+        yb[active] = np.where(pos | zero, y, fb)
+        j += 1
+        w = b[active] - a[active]
+        # done: narrow enough, or no float strictly between the ends
+        mid = 0.5 * (a[active] + b[active])
+        done = (w <= 2.0 * eps) | (mid <= a[active]) | (mid >= b[active]) | (j > 80)
+        active = active[~done]
+    return a, b
+
+
+def _solve_n3(arm, T, q0, objective, G):
+    """Global optimum for reachable targets (N, 2) -> q (N, 3), f (N,), found (N,).
+
+    The grid phase runs in chunks (bounded memory); refinement and selection run once over
+    all brackets and candidates of the whole batch. No Python loop per target.
+    """
+    links = tuple(float(v) for v in arm.link_lengths)
+    limits = arm.joint_limits
+    N = len(T)
+    chunk = max(1, (1 << 15) // G)
+    parts = [
+        _grid_phase(arm, T[a : min(N, a + chunk)], q0, objective, G, a) for a in range(0, N, chunk)
+    ]
+    if not parts:
+        return np.full((0, 3), np.nan), np.full(0, np.nan), np.zeros(0, dtype=bool)
+    bpc = _Pieces(
+        *(np.concatenate([getattr(p[0], f) for p in parts]) for f in _Pieces.__dataclass_fields__)
+    )
+    bbr, fi, sa, sb, ya, yb = (np.concatenate([p[i] for p in parts]) for i in range(1, 7))
+    near_t, near_q, near_f = (np.concatenate([p[7][i] for p in parts]) for i in range(3))
+
+    # ---- refine every bracket of every target at once, to the resolution of s
+    def fun(idx, x):
+        qm = _points_q(bpc.take(idx), x, bbr[idx], links)
+        F = _candidate_functions(objective, qm, q0, limits, links)
+        return F[np.arange(len(idx)), fi[idx]]
+
+    sa, sb = _itp_refine(fun, sa, sb, ya, yb, 2.0**-54)
+
+    # ---- candidates: both ends of every refined bracket, and the near-best grid points
+    cand_t = np.concatenate([bpc.tgt, bpc.tgt])
+    cand_q = np.concatenate(
+        [_points_q(bpc, sa, bbr, links), _points_q(bpc, sb, bbr, links)], axis=0
+    )
+    cand_f, _ = _objective_D(objective, *(cand_q - q0).T)
+    cand_ok = np.all(np.abs(cand_q) < limits, axis=1)
+    cand_f = np.where(cand_ok, cand_f, np.inf)
+    all_t = np.concatenate([near_t, cand_t])
+    all_q = np.concatenate([near_q, cand_q])
+    all_f = np.concatenate([near_f, cand_f])
+    V = np.full(N, np.inf)
+    np.minimum.at(V, all_t, all_f)
+
+    # ---- deterministic choice among (near-)ties: values within _tie_tol of the best are
+    # ties; prefer branch +1, then the smallest q1; then take the best value in the leader's
+    # neighbourhood (the exact optimum, not a neighbouring grid point or bracket end).
+    sel = np.flatnonzero(all_f <= (V + _tie_tol(V))[all_t])
+    all_t, all_q, all_f = all_t[sel], all_q[sel], all_f[sel]
+    q_out = np.full((N, 3), np.nan)
+    f_out = np.full(N, np.nan)
+    found = np.zeros(N, dtype=bool)
+    if len(all_t) == 0:
+        return q_out, f_out, found
+    bkey = (all_q[:, 2] < 0).astype(int)  # 0 for branch +1 (q3 >= 0)
+    order = np.lexsort((all_q[:, 0], bkey, all_t))
+    first = order[np.r_[True, all_t[order][1:] != all_t[order][:-1]]]
+    lead = np.full(N, -1)
+    lead[all_t[first]] = first
+    li = lead[all_t]
+    ci = np.flatnonzero((bkey == bkey[li]) & (np.abs(all_q[:, 0] - all_q[li, 0]) <= 1e-3))
+    ci = ci[np.lexsort((all_q[ci, 0], all_f[ci], all_t[ci]))]
+    best = ci[np.r_[True, all_t[ci][1:] != all_t[ci][:-1]]]
+    tb = all_t[best]
+    q_out[tb] = all_q[best]
+    f_out[tb] = all_f[best]
+    found[tb] = True
+    return q_out, f_out, found
+
+
+# --------------------------------------------------------------------------------------
+# n = 1, n = 2: closed form
+
+
+def _solve_n1(arm, T, q0, objective):
+    x = T[:, 0] - arm.base_offset
+    q = np.arctan2(T[:, 1], x)[:, None]
+    ok = arm.within_limits(q)
+    f = objective_value(objective, q, q0)
+    return np.where(ok[:, None], q, np.nan), np.where(ok, f, np.nan), ok
+
+
+def _solve_n2(arm, T, q0, objective):
+    """Both elbow solutions of the 2-link arm; the objective picks among the admissible."""
+    l1, l2 = (float(v) for v in arm.link_lengths)
+    x = T[:, 0] - arm.base_offset
+    y = T[:, 1]
+    r2 = x * x + y * y
+    C2 = np.clip((r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2), -1.0, 1.0)
+    S2 = np.sqrt(1.0 - C2 * C2)
+    sols = []
+    for sgn in (1.0, -1.0):  # q2 >= 0 first: the tie-break preference
+        q2 = np.arctan2(sgn * S2, C2)
+        q1 = _wrap(np.arctan2(y, x) - np.arctan2(l2 * sgn * S2, l1 + l2 * C2))
+        sols.append(np.stack([q1, q2], axis=1))
+    Q = np.stack(sols, axis=1)  # (N, 2, 2)
+    ok = arm.within_limits(Q)
+    fv = np.where(ok, objective_value(objective, Q, q0), np.inf)
+    pick = np.argmin(fv, axis=1)  # first (q2 >= 0) on exact ties
+    rows = np.arange(len(T))
+    found = ok[rows, pick]
+    return (
+        np.where(found[:, None], Q[rows, pick], np.nan),
+        np.where(found, fv[rows, pick], np.nan),
+        found,
+    )
+
+
+# --------------------------------------------------------------------------------------
+# n >= 4: multi-start SLSQP
+
+
+def _polish(arm, q, target, qmax, tol):
+    """Newton steps ``dq = J^+ (target - p)`` onto the constraint, joints at a bound frozen."""
+    q = q.copy()
+    for _ in range(30):
+        res = target - endpoint(arm, q)
+        if np.hypot(*res) <= tol:
+            break
+        free = np.abs(q) < qmax - 1e-12
+        if not np.any(free):
+            break
+        J = jacobian(arm, q)[:, free]
+        q[free] += np.linalg.lstsq(J, res, rcond=None)[0]
+        q = np.clip(q, -qmax, qmax)
+    return q
+
+
+def _general_starts(arm, target, q0, qmax):
+    """Deterministic starting points for n >= 4: q0, and bent shapes aimed at the target."""
+    n = arm.n
+    psi = math.atan2(target[1], target[0] - arm.base_offset)
+    starts = [np.clip(q0, -0.99 * qmax, 0.99 * qmax)]
+    for c in (0.0, 0.2, 0.5, 0.8):
+        for sgn in (1.0, -1.0) if c else (1.0,):
+            # uniform bend of joints 2..n, joint 1 turned so the chord points at the target
+            bend = np.r_[0.0, np.full(n - 1, sgn * c * float(np.min(qmax[1:])))]
+            p = endpoint(arm, bend)
+            q1 = psi - math.atan2(p[1], p[0] - arm.base_offset)
+            bend[0] = _wrap(q1)
+            starts.append(np.clip(bend, -0.99 * qmax, 0.99 * qmax))
+    return starts
+
+
+def _solve_general_one(arm, target, q0, objective, tol):
+    """One target, n >= 4: best admissible local optimum of SLSQP from a fixed set of starts.
+
+    min-norm is smooth; sum-abs becomes ``min sum z_i, z_i >= +-(q_i - q0_i)`` and max-abs
+    ``min tau, tau >= +-(q_i - q0_i)`` (smooth, with linear inequalities).
+    """
+    from scipy.optimize import minimize
+
+    n = arm.n
+    qmax = arm.joint_limits - LIMIT_MARGIN
+    extra = {"min-norm": 0, "sum-abs": n, "max-abs": 1}[objective]
+    bounds = [(-float(m), float(m)) for m in qmax] + [(0.0, None)] * extra
+    if objective == "min-norm":
+
+        def fun(x):
+            return float(np.sum((x - q0) ** 2))
+
+        def jac(x):
+            return 2.0 * (x - q0)
+
+        ineq = []
+    else:
+        cvec = np.r_[np.zeros(n), np.ones(extra)]
+        E = np.eye(n) if extra == n else np.ones((n, 1))
+        # z - dq >= 0 and z + dq >= 0, i.e. A x + b >= 0
+        A = np.concatenate(
+            [np.concatenate([-np.eye(n), E], axis=1), np.concatenate([np.eye(n), E], axis=1)]
+        )
+        bvec = np.r_[q0, -q0]
+
+        def fun(x):
+            return float(cvec @ x)
+
+        def jac(x):
+            return cvec
+
+        ineq = [{"type": "ineq", "fun": lambda x: A @ x + bvec, "jac": lambda x: A}]
+
+    def cons(x):
+        return endpoint(arm, x[:n]) - target
+
+    def cons_jac(x):
+        return np.concatenate([jacobian(arm, x[:n]), np.zeros((2, extra))], axis=1)
+
+    best = None
+    for st in _general_starts(arm, target, q0, qmax):
+        a0 = np.abs(st - q0)
+        x0 = np.r_[st, a0 if extra == n else a0[:extra] * 0.0 + a0.max()]
+        res = minimize(
+            fun,
+            x0,
+            jac=jac,
+            method="SLSQP",
+            bounds=bounds,
+            constraints=[{"type": "eq", "fun": cons, "jac": cons_jac}, *ineq],
+            options={"maxiter": 300, "ftol": 1e-15},
+        )
+        q = _polish(arm, np.clip(res.x[:n], -qmax, qmax), target, qmax, 0.1 * tol)
+        if np.hypot(*(endpoint(arm, q) - target)) > tol or not arm.within_limits(q):
+            continue
+        fv = float(objective_value(objective, q, q0))
+        if best is None or fv < best[1] - 1e-12 * (1.0 + best[1]):
+            best = (q, fv)
+    return best
+
+
+def _solve_general(arm, T, q0, objective, tol):
+    N = len(T)
+    q = np.full((N, arm.n), np.nan)
+    f = np.full(N, np.nan)
+    found = np.zeros(N, dtype=bool)
+    for i in range(N):
+        best = _solve_general_one(arm, T[i], q0, objective, tol)
+        if best is not None:
+            q[i], f[i], found[i] = best[0], best[1], True
+    return q, f, found
+
+
+# --------------------------------------------------------------------------------------
+# The public solver
+
+
+def _fmt(v) -> str:
+    return "[" + ", ".join(f"{x:.17g}" for x in np.ravel(v)) + "]"
+
+
+def ik(
+    arm: Manipulator, target, q0=None, objective: str = "min-norm", *, grid_points=None
+) -> IKResult:
+    """Inverse kinematics with redundancy resolution from q0 to a target end-point.
+
+    Parameters
+    ----------
+    arm : Manipulator
+    target : array_like, shape (2,) or (N, 2)
+        End-point target(s), units of b (any leading batch shape is accepted).
+    q0 : array_like, shape (n,), optional
+        Initial configuration (rad); default the straight pose ``q = 0``.
+    objective : str
+        ``"sum-abs"``, ``"max-abs"``, ``"min-norm"`` (default) or ``"linearized"``.
+    grid_points : int, optional
+        n = 3 only (ignored otherwise): grid points per branch per arc of q1 (default
+        :data:`DEFAULT_GRID_POINTS`, at least :data:`MIN_GRID_POINTS`). The optimum does not
+        depend on it beyond rounding (see Notes).
+
+    Returns
+    -------
+    IKResult
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters``: non-finite or badly shaped target / q0, q0 of the wrong length,
+        unknown objective, bad ``grid_points``.
+
+    Notes
+    -----
+    Checks run in this order: input, q0 within the limits (else ``joint_limits`` for every
+    target), reachability (target in the annulus :func:`workspace_radii` within 1e-12 b, else
+    ``unreachable``), then for the exact objectives whether an admissible solution exists
+    (else ``joint_limits``); for ``"linearized"``: cond(J(q0) J(q0)^T) <= 1e12 (else
+    ``singular_jacobian``, always for n = 1), then whether the step lands inside the limits
+    (else ``joint_limits``; its q is still reported). The step's landing point
+    ``p(q0 + dq)`` is not the target.
+
+    **n = 3 (global).** The solution set is a curve; it is parametrised by q1 (eq. 7) on the
+    arcs where the target is reachable with |q1| < q_lim1 and |q3| < q_lim3 (both computed
+    analytically), with one smooth parameter s per arc (``q1 - q1_fold ~ s^2`` at a reach
+    fold, so that the sqrt-type fold becomes smooth) and both branches. The optimum of a
+    piecewise-smooth function on a curve lies at a kink, at a stationary point of a smooth
+    piece or on a boundary: at a root of one of the continuous functions of
+    ``_candidate_functions`` (``dq_i``, ``dq_i -+ dq_j``, the tangent ``t = J_1 x J_2``, its
+    combinations ``sigma . t`` for every sign pattern sigma (sum-abs) and ``dq . t``
+    (min-norm), ``|q_i| - q_lim_i``), or at an arc end. Sign changes on a grid of
+    ``grid_points`` per branch per arc bracket the roots; cells whose Lipschitz lower bound
+    exceeds the best grid value, or that lie beyond a limit at both ends, are dropped; the
+    rest are refined together by a vectorised ITP method (superlinear, never slower than
+    bisection) to the resolution of s. The refined points and the best grid points are the
+    candidates; each is an exact closed-form solution, so ``|p(q) - target|`` is at rounding
+    level (about 1e-15 b). The result is the global optimum provided no grid cell holds two
+    roots of the same candidate function (two features closer than a cell: then their values
+    differ by a tiny amount). Values within ``1e-12 (1 + f)`` of the best are ties, broken by
+    branch +1 first, then the smallest q1. The work is array code over the whole batch (the
+    grid in chunks of bounded memory); there is no loop per target.
+
+    **n = 1, 2:** closed form (n = 2: the objective picks between the two elbow solutions,
+    q2 >= 0 first on ties). **n >= 4:** SLSQP from a fixed set of starts (q0 and bent shapes
+    aimed at the target) on the smooth reformulations (sum-abs and max-abs with auxiliary
+    variables), polished onto the constraint by Newton steps. It returns the best admissible
+    local optimum of those starts: NOT a certified global optimum, and ``joint_limits`` there
+    means that no start found an admissible solution.
+    """
+    if not isinstance(arm, Manipulator):
+        raise invalid(f"arm must be a Manipulator, got {arm!r}")
+    objective = _check_objective(objective)
+    T = as_finite_array("target", target, shape_tail=(2,))
+    single = T.ndim == 1
+    batch_shape = T.shape[:-1]
+    T = T.reshape(-1, 2)
+    n = arm.n
+    if q0 is None:
+        q0 = arm.straight_pose()
+    else:
+        q0 = as_finite_array("q0", q0)
+        if q0.shape != (n,):
+            raise invalid(
+                f"q0 must hold {n} joint angles (one per segment), got shape {q0.shape}: "
+                f"{np.asarray(q0).tolist()!r}"
+            )
+        q0 = q0.copy()
+    if grid_points is None:
+        G = DEFAULT_GRID_POINTS
+    else:
+        if isinstance(grid_points, bool) or not isinstance(grid_points, (int, np.integer)):
+            raise invalid(
+                f"grid_points must be an integer >= {MIN_GRID_POINTS}, got {grid_points!r}"
+            )
+        G = int(grid_points)
+        if G < MIN_GRID_POINTS:
+            raise invalid(
+                f"grid_points must be an integer >= {MIN_GRID_POINTS}, got {grid_points!r}"
+            )
+
+    N = len(T)
+    tol = REACH_TOL * _length_scale(arm)
+    q = np.full((N, n), np.nan)
+    f = np.full(N, np.nan)
+    status = np.full(N, OK, dtype=object)
+    message = ""
+    limits = arm.joint_limits
+
+    if not bool(arm.within_limits(q0)):
+        status[:] = "joint_limits"
+        message = f"q0 = {_fmt(q0)} is at or beyond the joint limits |q_i| < {_fmt(limits)}"
+    else:
+        rmin, rmax = workspace_radii(arm)
+        r = np.hypot(T[:, 0] - arm.base_offset, T[:, 1])
+        reach = (r <= rmax + tol) & (r >= rmin - tol)
+        status[~reach] = "unreachable"
+        idx = np.flatnonzero(reach)
+        Tr = T[idx]
+        if objective == "linearized":
+            J = jacobian(arm, q0)
+            _, cond = _jjt_inverse(J)
+            if not cond <= COND_MAX:
+                status[idx] = "singular_jacobian"
+            else:
+                dq = linearized_step(arm, q0, Tr)
+                qq = q0 + dq
+                q[idx] = qq
+                f[idx] = np.sum(dq * dq, axis=1)
+                status[idx[~arm.within_limits(qq)]] = "joint_limits"
+        else:
+            if n == 1:
+                qq, ff, found = _solve_n1(arm, Tr, q0, objective)
+            elif n == 2:
+                qq, ff, found = _solve_n2(arm, Tr, q0, objective)
+            elif n == 3:
+                qq, ff, found = _solve_n3(arm, Tr, q0, objective, G)
+            else:
+                qq, ff, found = _solve_general(arm, Tr, q0, objective, tol)
+            q[idx] = qq
+            f[idx] = ff
+            status[idx[~found]] = "joint_limits"
+        bad = np.flatnonzero(status != OK)
+        if len(bad):
+            i = int(bad[0])
+            where = f"target {_fmt(T[i])}" + (f" (index {i})" if not single else "")
+            st = status[i]
+            if st == "unreachable":
+                message = (
+                    f"{where} is unreachable: its distance {r[i]:.17g} from joint 1 lies outside "
+                    f"the workspace annulus [{rmin:.17g}, {rmax:.17g}]"
+                )
+            elif st == "singular_jacobian":
+                message = (
+                    f"eq. (16) cannot be evaluated at q0 = {_fmt(q0)}: cond(J J^T) = {cond:.3g} "
+                    f"> {COND_MAX:g} ({where})"
+                )
+            elif objective == "linearized":
+                message = (
+                    f"{where}: the linearized step from q0 = {_fmt(q0)} lands at q = {_fmt(q[i])}, "
+                    f"at or beyond the joint limits |q_i| < {_fmt(limits)}"
+                )
+            else:
+                message = (
+                    f"{where} is reachable only with some |q_i| at or beyond the joint limits "
+                    f"{_fmt(limits)}"
+                )
+
+    failed = status != OK
+    keep_q = ~failed | (
+        (status == "joint_limits") & (objective == "linearized") & np.all(np.isfinite(q), 1)
+    )
+    q[~keep_q] = np.nan
+    f[~keep_q] = np.nan
+    ep = endpoint(arm, q)
+    if n == 3:
+        branch = np.where(np.isnan(q[:, 2]), 0, np.where(q[:, 2] >= 0, 1, -1))
+    else:
+        branch = np.zeros(N, dtype=int)
+    success = ~failed
+    if single:
+        return IKResult(
+            q=q[0],
+            objective=objective,
+            objective_value=float(f[0]),
+            endpoint=ep[0],
+            branch=int(branch[0]),
+            success=bool(success[0]),
+            status=str(status[0]),
+            message=message,
+            target=T[0],
+            q0=q0,
+        )
+    return IKResult(
+        q=q.reshape((*batch_shape, n)),
+        objective=objective,
+        objective_value=f.reshape(batch_shape),
+        endpoint=ep.reshape((*batch_shape, 2)),
+        branch=branch.reshape(batch_shape),
+        success=success.reshape(batch_shape),
+        status=status.reshape(batch_shape),
+        message=message,
+        target=T.reshape((*batch_shape, 2)),
+        q0=q0,
+    )

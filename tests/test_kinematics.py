@@ -1,0 +1,227 @@
+"""Kinematics of the chain (eq. 6-9): FK, Jacobian, Hessian, triangle corners, closed-form IK.
+
+Reference values are computed independently: eq. (6) and eq. (9) written out as printed,
+central finite differences, distances between drawn corners, and forward kinematics of the
+closed-form inverse.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dualtriangle import Manipulator, Segment, segment
+from dualtriangle import kinematics as kin
+
+RNG = np.random.default_rng(20240611)
+
+
+def paper_arm():
+    return Manipulator.symmetric()
+
+
+def mixed_arm(n):
+    """Unequal, asymmetric segments (different a, b per triangle)."""
+    segs = [
+        Segment(
+            a1=0.9 + 0.1 * i,
+            b1=1.0 + 0.2 * i,
+            a2=1.2 - 0.05 * i,
+            b2=0.8 + 0.15 * i,
+            k1=1.0,
+            k2=1.5,
+            L0=0.7,
+        )
+        for i in range(n)
+    ]
+    return Manipulator(segments=tuple(segs))
+
+
+ARMS = [paper_arm(), Manipulator.symmetric(1), Manipulator.symmetric(2), mixed_arm(3), mixed_arm(5)]
+
+
+def random_q(arm, shape=()):
+    return RNG.uniform(-1.0, 1.0, (*shape, arm.n)) * arm.joint_limits * 0.95
+
+
+# --------------------------------------------------------------------------------------
+# forward kinematics
+
+
+def test_fk_matches_eq6_as_printed():
+    arm = paper_arm()
+    b = 1.0
+    q = random_q(arm, (50,))
+    q1, q2, q3 = q.T
+    x = b + 2 * b * np.cos(q1) + 2 * b * np.cos(q1 + q2) + b * np.cos(q1 + q2 + q3)
+    y = 2 * b * np.sin(q1) + 2 * b * np.sin(q1 + q2) + b * np.sin(q1 + q2 + q3)
+    np.testing.assert_allclose(kin.endpoint(arm, q), np.stack([x, y], -1), atol=1e-14)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 6])
+def test_straight_pose_endpoint_is_2nb(n):
+    for b in (1.0, 1.7):
+        arm = Manipulator.symmetric(n, a=1.1 * b, b=b, L0=0.7 * b)
+        np.testing.assert_allclose(
+            kin.endpoint(arm, arm.straight_pose()), [2 * n * b, 0.0], atol=1e-14
+        )
+
+
+@pytest.mark.parametrize("arm", ARMS, ids=lambda a: f"n{a.n}")
+def test_joint_positions_links_and_endpoint(arm):
+    q = random_q(arm, (7,))
+    P = kin.joint_positions(arm, q)
+    assert P.shape == (7, arm.n, 2)
+    np.testing.assert_allclose(P[:, 0], np.broadcast_to([arm.segments[0].b1, 0.0], (7, 2)))
+    # distances between consecutive joints are the rigid link lengths b2(i) + b1(i+1)
+    seg = arm.segments
+    for i in range(arm.n - 1):
+        li = seg[i].b2 + seg[i + 1].b1
+        np.testing.assert_allclose(np.linalg.norm(P[:, i + 1] - P[:, i], axis=-1), li)
+    # end-point: b2(n) beyond the last joint along phi_n
+    phi = q.sum(-1)
+    ep = P[:, -1] + seg[-1].b2 * np.stack([np.cos(phi), np.sin(phi)], -1)
+    np.testing.assert_allclose(kin.endpoint(arm, q), ep, atol=1e-14)
+
+
+# --------------------------------------------------------------------------------------
+# Jacobian and Hessian vs finite differences
+
+
+def test_jacobian_matches_eq9_as_printed():
+    arm = paper_arm()
+    b = 1.0
+    q = random_q(arm, (20,))
+    s1, s12, s123 = np.sin(q[:, 0]), np.sin(q[:, :2].sum(1)), np.sin(q.sum(1))
+    c1, c12, c123 = np.cos(q[:, 0]), np.cos(q[:, :2].sum(1)), np.cos(q.sum(1))
+    J = np.empty((20, 2, 3))
+    J[:, 0] = np.stack(
+        [-2 * b * s1 - 2 * b * s12 - b * s123, -2 * b * s12 - b * s123, -b * s123], 1
+    )
+    J[:, 1] = np.stack([2 * b * c1 + 2 * b * c12 + b * c123, 2 * b * c12 + b * c123, b * c123], 1)
+    np.testing.assert_allclose(kin.jacobian(arm, q), J, atol=1e-14)
+
+
+@pytest.mark.parametrize("arm", ARMS, ids=lambda a: f"n{a.n}")
+def test_jacobian_vs_finite_differences(arm):
+    h = 1e-6
+    for q in random_q(arm, (5,)):
+        J = kin.jacobian(arm, q)
+        assert J.shape == (2, arm.n)
+        for i in range(arm.n):
+            e = np.zeros(arm.n)
+            e[i] = h
+            fd = (kin.endpoint(arm, q + e) - kin.endpoint(arm, q - e)) / (2 * h)
+            np.testing.assert_allclose(J[:, i], fd, atol=1e-8)
+
+
+@pytest.mark.parametrize("arm", ARMS, ids=lambda a: f"n{a.n}")
+def test_endpoint_hessian_vs_finite_differences(arm):
+    h = 1e-6
+    for q in random_q(arm, (4,)):
+        H = kin.endpoint_hessian(arm, q)
+        assert H.shape == (2, arm.n, arm.n)
+        np.testing.assert_allclose(H, np.swapaxes(H, -1, -2), atol=0)
+        for b in range(arm.n):
+            e = np.zeros(arm.n)
+            e[b] = h
+            fd = (kin.jacobian(arm, q + e) - kin.jacobian(arm, q - e)) / (2 * h)  # (2, n): a
+            np.testing.assert_allclose(H[:, :, b], fd, atol=1e-8)
+
+
+def test_batch_shapes_broadcast():
+    arm = mixed_arm(3)
+    q = random_q(arm, (4, 5))
+    assert kin.endpoint(arm, q).shape == (4, 5, 2)
+    assert kin.jacobian(arm, q).shape == (4, 5, 2, 3)
+    assert kin.endpoint_hessian(arm, q).shape == (4, 5, 2, 3, 3)
+    assert kin.triangle_corners(arm, q).shape == (4, 5, 3, 2, 3, 2)
+    assert kin.spring_attachment_points(arm, q).shape == (4, 5, 3, 2, 2, 2)
+    np.testing.assert_allclose(kin.endpoint(arm, q)[2, 3], kin.endpoint(arm, q[2, 3]))
+
+
+# --------------------------------------------------------------------------------------
+# triangle corners and springs
+
+
+@pytest.mark.parametrize("arm", ARMS, ids=lambda a: f"n{a.n}")
+def test_spring_lengths_from_corners_equal_segment_model(arm):
+    q = random_q(arm, (9,))
+    C = kin.triangle_corners(arm, q)  # (..., n, 2, 3, 2)
+    ends = kin.spring_attachment_points(arm, q)  # (..., n, 2, 2, 2)
+    for i, seg in enumerate(arm.segments):
+        L_model = segment.spring_lengths(seg, q[:, i])  # (9, 2)
+        L1 = np.linalg.norm(C[:, i, 1, 1] - C[:, i, 0, 1], axis=-1)  # the +y corners
+        L2 = np.linalg.norm(C[:, i, 1, 2] - C[:, i, 0, 2], axis=-1)  # the -y corners
+        np.testing.assert_allclose(np.stack([L1, L2], -1), L_model, atol=1e-13)
+        L_ends = np.linalg.norm(ends[:, i, :, 1] - ends[:, i, :, 0], axis=-1)
+        np.testing.assert_allclose(L_ends, L_model, atol=1e-13)
+
+
+@pytest.mark.parametrize("arm", ARMS, ids=lambda a: f"n{a.n}")
+def test_triangles_are_rigid_and_shared_links(arm):
+    q = random_q(arm, (6,))
+    C = kin.triangle_corners(arm, q)
+    P = kin.joint_positions(arm, q)
+    seg = arm.segments
+    for i, s in enumerate(seg):
+        # apexes are the joint
+        np.testing.assert_allclose(C[:, i, 0, 0], P[:, i], atol=1e-14)
+        np.testing.assert_allclose(C[:, i, 1, 0], P[:, i], atol=1e-14)
+        # corner distances: c1 from the apex, base 2 a
+        for t, (a, c) in enumerate(((s.a1, s.c1), (s.a2, s.c2))):
+            np.testing.assert_allclose(np.linalg.norm(C[:, i, t, 1] - P[:, i], axis=-1), c)
+            np.testing.assert_allclose(np.linalg.norm(C[:, i, t, 2] - P[:, i], axis=-1), c)
+            np.testing.assert_allclose(
+                np.linalg.norm(C[:, i, t, 1] - C[:, i, t, 2], axis=-1), 2 * a
+            )
+        if i + 1 < arm.n:
+            # distal base of segment i and proximal base of i+1 have the same midpoint
+            # (one rigid link): both lie b2(i) resp. b1(i+1) along the same direction
+            mid_d = 0.5 * (C[:, i, 1, 1] + C[:, i, 1, 2])
+            mid_p = 0.5 * (C[:, i + 1, 0, 1] + C[:, i + 1, 0, 2])
+            np.testing.assert_allclose(mid_d, mid_p, atol=1e-13)
+    # base: segment 1's proximal base corners at (0, +-a1) whatever q is
+    np.testing.assert_allclose(C[:, 0, 0, 1], np.broadcast_to([0.0, seg[0].a1], (6, 2)), atol=1e-14)
+    np.testing.assert_allclose(
+        C[:, 0, 0, 2], np.broadcast_to([0.0, -seg[0].a1], (6, 2)), atol=1e-14
+    )
+    # end-point: midpoint of the last distal base
+    np.testing.assert_allclose(
+        0.5 * (C[:, -1, 1, 1] + C[:, -1, 1, 2]), kin.endpoint(arm, q), atol=1e-13
+    )
+
+
+# --------------------------------------------------------------------------------------
+# closed-form inverse kinematics for a given q1 (eq. 7)
+
+
+@pytest.mark.parametrize("arm", [paper_arm(), mixed_arm(3)], ids=["paper", "mixed"])
+def test_ik_given_q1_fk_of_ik_is_target_on_both_branches(arm):
+    qs = RNG.uniform(-3.0, 3.0, (400, 3))
+    T = kin.endpoint(arm, qs)
+    for branch in (1, -1):
+        q, res = kin.ik_given_q1(arm, T, qs[:, 0], branch)
+        assert np.all(res == 0.0)
+        np.testing.assert_allclose(kin.endpoint(arm, q), T, atol=1e-12)
+        np.testing.assert_array_equal(q[:, 0], qs[:, 0])
+        assert np.all(branch * q[:, 2] >= 0.0)
+        assert np.all(np.abs(q[:, 1]) <= np.pi)
+    # the branch that matches the sign of q3 recovers the configuration itself (mod 2 pi)
+    br = np.where(qs[:, 2] >= 0, 1, -1)
+    q, _ = kin.ik_given_q1(arm, T, qs[:, 0], br)
+    d = np.angle(np.exp(1j * (q - qs)))
+    np.testing.assert_allclose(d, 0.0, atol=1e-9)
+
+
+def test_ik_given_q1_out_of_reach_residual():
+    arm = paper_arm()
+    # target at the outer boundary in direction 0: only q1 = 0 reaches it
+    q, res = kin.ik_given_q1(arm, np.array([6.0, 0.0]), np.array([0.0, 0.5]), 1)
+    assert res[0] == 0.0 and res[1] > 0.0
+    np.testing.assert_allclose(q[0], 0.0, atol=1e-15)
+
+
+def test_ik_given_q1_rejects_other_n():
+    with pytest.raises(ValueError):
+        kin.ik_given_q1(Manipulator.symmetric(4), [1.0, 1.0], 0.0, 1)
