@@ -3,12 +3,21 @@
 Reference implementation of Zhao, Pashkevich, Klimchik, Chablat, "Kinematic control of
 compliant serial manipulators composed of dual-triangles". Units, frames and signs are
 written down once in ``docs/conventions.md``.
+
+>>> import dualtriangle as dt
+>>> arm = dt.Manipulator.symmetric(n_segments=3, a=1.1, b=1.0, k=1.0, L0=0.7)
+>>> sol = dt.solve(arm, (5.0, 1.0), force=(0.0, -0.05), q0=(-0.1, 0.1, 0.1))
+>>> sol.success, sol.status
+(True, 'ok')
 """
 
-from . import kinematics, segment
+from . import kinematics, loads, pipeline, redundancy, segment, statics
 from .errors import STATUS_CODES, DualTriangleError
 from .kinematics import endpoint, jacobian, joint_positions, triangle_corners
+from .loads import joint_torques, load_margin, potential_hessian
 from .manipulator import Manipulator
+from .pipeline import PathResult, SolveResult, circle_path, line_path, solve, solve_path
+from .redundancy import OBJECTIVES, IKResult, ik
 from .segment import (
     ControlLawResult,
     EquilibriaResult,
@@ -20,25 +29,44 @@ from .segment import (
     stiffness,
     torque,
 )
+from .statics import SimulationResult, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "OBJECTIVES",
     "STATUS_CODES",
     "ControlLawResult",
     "DualTriangleError",
     "EquilibriaResult",
+    "IKResult",
     "Manipulator",
+    "PathResult",
     "Segment",
+    "SimulationResult",
+    "SolveResult",
+    "circle_path",
     "control_law",
     "endpoint",
     "equilibria",
+    "ik",
     "jacobian",
     "joint_positions",
+    "joint_torques",
     "kinematics",
+    "line_path",
+    "load_margin",
+    "loads",
+    "pipeline",
+    "potential_hessian",
+    "redundancy",
     "segment",
+    "simulate",
+    "solve",
+    "solve_path",
     "spring_energy",
     "spring_lengths",
+    "statics",
     "stiffness",
     "torque",
     "triangle_corners",

@@ -372,7 +372,7 @@ def _margin_batch(arm: Manipulator, q, F) -> np.ndarray:
         -1,
     )
     dK = np.stack(
-        [segment._stiffness_delta_derivative(s, qs[..., i]) for i, s in enumerate(segs)], -1
+        [segment.stiffness_delta_derivative(s, qs[..., i]) for i, s in enumerate(segs)], -1
     )
     K00 = np.stack(
         [

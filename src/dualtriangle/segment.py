@@ -34,9 +34,11 @@ __all__ = [
     "equilibria",
     "monotonicity_threshold",
     "rest_lengths_from_delta",
+    "satisfies_monotonicity",
     "spring_energy",
     "spring_lengths",
     "stiffness",
+    "stiffness_delta_derivative",
     "torque",
     "torque_delta_derivative",
     "torque_symmetric",
@@ -268,7 +270,7 @@ def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
     return seg.k1 * g1 + seg.k2 * g2
 
 
-def _stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
+def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
     """``dK/dDelta`` at angle q (K is affine in Delta too)."""
     r_plus = rest_lengths_from_delta(seg, 1.0)
     r_zero = rest_lengths_from_delta(seg, 0.0)
