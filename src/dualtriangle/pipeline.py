@@ -296,7 +296,8 @@ def solve(
     ok = status == OK
     if np.any(ok):
         # 1) redundancy resolution (vectorised over the batch)
-        res: IKResult = ik(arm, T[ok], q0=q0, objective=objective)
+        # a single target goes in as shape (2,) so that ik's message does not name an index
+        res: IKResult = ik(arm, T[0] if single else T[ok], q0=q0, objective=objective)
         idx = np.flatnonzero(ok)
         q[idx] = np.asarray(res.q, dtype=float).reshape(-1, n)
         p[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
