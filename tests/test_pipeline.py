@@ -73,6 +73,35 @@ def test_closed_loop_many_random_targets_and_loads():
     assert np.all(sol.stable[ok]) and np.all(sol.hessian_eigenvalues[ok, 0] > 0)
 
 
+# targets whose exact optimum puts joint 2 on its limit (1e-12 rad inside it): the flow from q0
+# towards such an equilibrium grazes the stop; the simulator must hold the joint there and let
+# it go, not report the graze as the chain failing (it did: simulation_mismatch)
+AT_THE_LIMIT = [
+    ((3.32, 1.85), (-0.086, -0.005)),
+    ((-1.22, -1.58), (-0.08, 0.113)),
+    ((0.56, -2.77), (0.046, 0.146)),
+    ((-0.58, 2.89), (-0.067, -0.058)),
+    ((0.3, -3.07), (-0.074, 0.08)),
+]
+
+
+def test_answers_on_a_joint_limit_are_confirmed_by_the_simulation():
+    T = np.array([c[0] for c in AT_THE_LIMIT])
+    F = np.array([c[1] for c in AT_THE_LIMIT])
+    sol = solve(PAPER, T, force=F, q0=Q0)
+    assert list(sol.status) == ["ok"] * len(T), sol.message
+    gap = PAPER.joint_limits[1] - np.abs(sol.q[:, 1])
+    assert np.all((gap > 0) & (gap <= 1e-11))  # really on the limit
+    assert np.all(sol.simulated.endpoint_error <= 1e-9)
+    assert np.allclose(fk_by_hand(sol.simulated.q), T, atol=1e-9)
+    # independently: explicit Euler from q0 with the stops as clipping lands on the answer
+    lim = PAPER.joint_limits
+    q = np.broadcast_to(np.asarray(Q0), (len(T), 3)).copy()
+    for _ in range(3000):
+        q = np.clip(q - 0.2 * ld.potential_gradient(PAPER, q, sol.rest_lengths, F), -lim, lim)
+    assert np.allclose(q, sol.q, atol=1e-9)
+
+
 def test_single_result_fields():
     F = (0.05, -0.1)
     sol = solve(PAPER, (5.0, 1.0), F, q0=Q0)

@@ -153,6 +153,69 @@ def test_running_into_a_joint_limit():
     assert beyond.status == "joint_limits" and "segment 2" in beyond.message
 
 
+def projected_flow(arm, rest, F, q_start, dt=0.02, steps=8000):
+    """Explicit Euler on dq/dt = -grad V with the joint stops as one-sided contacts (clip to
+    the limits after each step): an independent descent that knows nothing of events."""
+    lim = arm.joint_limits
+    q = np.array(q_start, dtype=float)
+    R = np.broadcast_to(rest, (*q.shape[:-1], arm.n, 2))
+    touched = np.zeros(q.shape, dtype=bool)
+    for _ in range(steps):
+        q = q - dt * ld.potential_gradient(arm, q, R, F)
+        touched |= np.abs(q) >= lim
+        q = np.clip(q, -lim, lim)
+    return q, touched
+
+
+# two-segment chains under a strong load: the flow drives joint 1 into a stop, joint 2 moves
+# on, the pull on joint 1 reverses and the chain settles well inside the limits (the first one
+# on the other side); found by a random search with projected_flow
+TOUCH_AND_GO = [
+    (
+        [[0.36550521674768355, 0.6377335110838693], [0.9416630971941495, 0.4310931807125634]],
+        [-0.396231474563858, -0.739913789422288],
+        [1.3062487701402743, 0.8567558785344049],
+    ),
+    (
+        [[1.0993908584733054, 0.4631854549668289], [0.8872489564087551, 0.7029140164528518]],
+        [-0.31329034946062223, -0.6966285813218983],
+        [-1.291528438531064, 1.2141683866756163],
+    ),
+]
+
+
+def test_a_chain_that_touches_a_stop_on_its_way_settles_where_the_projected_flow_does():
+    arm = Manipulator.symmetric(2)
+    rest = np.array([c[0] for c in TOUCH_AND_GO])
+    F = np.array([c[1] for c in TOUCH_AND_GO])
+    starts = np.array([c[2] for c in TOUCH_AND_GO])
+    ref, touched = projected_flow(arm, rest, F, starts)
+    ref_g = ld.potential_gradient(arm, ref, rest, F)
+    assert np.all(touched[:, 0]) and np.all(np.abs(ref_g) < 1e-9)  # the reference is settled
+    assert np.all(np.abs(ref) < arm.joint_limits - 0.01)  # ... inside the limits
+    for R, f, s, r in zip(rest, F, starts, ref, strict=True):
+        res = simulate(arm, R, f, s)
+        assert res.success and res.status == "ok" and res.stable
+        assert np.allclose(res.q, r, atol=1e-9)
+        assert np.linalg.norm(ld.potential_gradient(arm, res.q, R, f)) < 1e-10
+
+
+def test_a_chain_that_comes_to_rest_against_a_stop_is_joint_limits_at_the_stop():
+    # segment 1 pulled to +q by unequal rest lengths and a load that bends the arm further
+    arm = Manipulator.symmetric(2)
+    rest = np.array([[0.1, 1.3], [0.7, 0.7]])
+    F = np.array([-0.3, 0.3])
+    ref, touched = projected_flow(arm, rest, F, [0.0, 0.0])
+    assert touched[0] and abs(ref[0]) == arm.joint_limits[0]
+    res = simulate(arm, rest, F, [0.0, 0.0])
+    assert res.status == "joint_limits" and not res.success
+    assert "rest against the joint stop of segment 1" in res.message
+    assert np.allclose(res.q, ref, atol=1e-9) and abs(res.q[0]) == arm.joint_limits[0]
+    g = ld.potential_gradient(arm, res.q, rest, F)
+    assert np.sign(res.q[0]) * g[0] < 0  # the potential presses joint 1 into its stop
+    assert abs(g[1]) < 1e-10  # the free joint is in equilibrium
+
+
 @pytest.mark.parametrize(
     "rest, kwargs",
     [

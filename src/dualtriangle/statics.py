@@ -15,12 +15,17 @@ is stiff) until the chain has settled (the gradient is small and the Hessian pos
 definite), then polished with safeguarded Newton steps (short, each must reduce the
 gradient, the Hessian positive definite at every iterate) to rounding level.
 
-The joint limits are hard stops: if the flow reaches ``|q_i| = q_lim_i`` the simulation
-stops there and reports ``joint_limits``. A chain released exactly at an equilibrium (the
-gradient below the tolerance) stays there, even at a saddle or maximum, and reports its
-stability; the flow can also end on an unstable equilibrium when it is released on its
-stable manifold (e.g. on a symmetry axis). Stability is reported as data: it does not make
-the result a failure.
+The joint limits are stops, one-sided contacts: a joint whose flow reaches
+``|q_i| = q_lim_i`` is held there while the potential presses it into the stop and let go
+as soon as it pulls it back inside (the flow of the other joints goes on meanwhile). A chain
+that comes to rest against a stop reports ``joint_limits`` with q at the stop; one that only
+touches a stop on its way settles where the flow ends. This matters for the pipeline: the
+redundancy resolution's optima often lie on a limit (1e-12 rad inside it), and a flow
+towards such an equilibrium may graze the stop before it settles. A chain released exactly
+at an equilibrium (the gradient below the tolerance) stays there, even at a saddle or
+maximum, and reports its stability; the flow can also end on an unstable equilibrium when
+it is released on its stable manifold (e.g. on a symmetry axis). Stability is reported as
+data: it does not make the result a failure.
 """
 
 from __future__ import annotations
@@ -73,9 +78,10 @@ class SimulationResult:
     success : bool
         True when an equilibrium was reached (stable or not).
     status : str
-        ``"ok"``; ``"joint_limits"`` when the start is at or beyond a limit or the flow
-        reaches one; ``"simulation_mismatch"`` when the flow did not settle within its time
-        limit (a degenerate equilibrium, where the gradient decays only algebraically).
+        ``"ok"``; ``"joint_limits"`` when the start is at or beyond a limit or the chain
+        comes to rest against a joint stop (q is then at the stop); ``"simulation_mismatch"``
+        when the flow did not settle within its time limit (a degenerate equilibrium, where
+        the gradient decays only algebraically).
     message : str
         Explanation, empty on success.
     """
@@ -229,30 +235,46 @@ def _result(arm, pot, q, nit, status=OK, message=""):
     )
 
 
-def _limit_message(arm, q):
+def _limit_message(arm, q, joints=None):
     lim = arm.joint_limits
-    i = int(np.argmin(lim - np.abs(q)))
+    i = int(np.argmin(lim - np.abs(q))) if joints is None else int(joints[0])
     return (
         f"segment {i + 1} reached its joint limit: q_{i + 1} = {float(q[i])!r} rad, "
         f"|q_{i + 1}| >= q_lim = {float(lim[i])!r} rad"
     )
 
 
-def _newton_polish(pot, q, g_abs, lim, *, require_convex):
-    """Safeguarded Newton on grad V = 0 from a settled point.
+def _rest_message(arm, q, joints):
+    lim = arm.joint_limits
+    parts = [
+        f"q_{i + 1} = {float(q[i])!r} rad (|q_{i + 1}| = q_lim = {float(lim[i])!r} rad)"
+        for i in joints
+    ]
+    segs = ", ".join(str(int(i) + 1) for i in joints)
+    return (
+        f"the chain comes to rest against the joint stop of segment{'s' if len(joints) > 1 else ''}"
+        f" {segs}: " + "; ".join(parts) + ", the load pressing it into the stop"
+    )
 
-    Each step must be short (``_NEWTON_MAX_STEP``), stay inside the limits and reduce the
-    gradient; with ``require_convex`` the Hessian must be positive definite at every iterate
-    (the polish then converges to the minimum of the basin the flow is in). Iterates until the
-    gradient stops decreasing (rounding level), well below ``g_abs``.
+
+def _newton_polish(pot, q, g_abs, lim, *, require_convex, free=None):
+    """Safeguarded Newton on grad V = 0 from a settled point (over the free joints).
+
+    Each step must be short (``_NEWTON_MAX_STEP``), keep the free joints inside the limits and
+    reduce the gradient; with ``require_convex`` the Hessian must be positive definite at every
+    iterate (the polish then converges to the minimum of the basin the flow is in). Iterates
+    until the gradient stops decreasing (rounding level), well below ``g_abs``. Joints not in
+    ``free`` (resting against a stop) are held.
 
     Returns (q, iterations, converged).
     """
-    g = pot.grad(q)
+    n = q.shape[0]
+    free = np.ones(n, dtype=bool) if free is None else free
+    g = pot.grad(q)[free]
     gn = float(np.linalg.norm(g))
     it = 0
-    while it < _MAX_NEWTON:
-        H = pot.hess(q)
+    while it < _MAX_NEWTON and free.any():
+        H = pot.hess(q)[np.ix_(free, free)]
         if require_convex and np.linalg.eigvalsh(H)[0] <= 0.0:
             break
         try:
@@ -261,10 +283,11 @@ def _newton_polish(pot, q, g_abs, lim, *, require_convex):
             break
         if not np.all(np.isfinite(dq)) or np.linalg.norm(dq) > _NEWTON_MAX_STEP:
             break
-        q_new = q + dq
-        if np.any(np.abs(q_new) >= lim):
+        q_new = q.copy()
+        q_new[free] += dq
+        if np.any(np.abs(q_new[free]) >= lim[free]):
             break
-        g_new = pot.grad(q_new)
+        g_new = pot.grad(q_new)[free]
         gn_new = float(np.linalg.norm(g_new))
         if gn_new >= gn:
             break
@@ -303,6 +326,15 @@ def simulate(
     DualTriangleError
         ``invalid_parameters`` for a bad shape, non-finite values or non-positive rest
         lengths.
+
+    Notes
+    -----
+    The joint limits are stops, one-sided contacts: a joint whose flow reaches
+    ``|q_i| = q_lim_i`` is held there while the potential pushes it outwards and released as
+    soon as it pulls it back inside (so a chain whose equilibrium lies just inside a limit,
+    as the redundancy resolution's limit points do, touches the stop and settles on it). A
+    chain that comes to rest against a stop (the projected gradient below the tolerance,
+    the stop still pressed) is ``joint_limits``, with q at the stop.
     """
     r, F, q = _validate(arm, rest_lengths, force, q_start)
     gtol = check_positive_finite("gtol", gtol)
@@ -310,6 +342,7 @@ def simulate(
     unit = 0.5 * (s0.k1 + s0.k2) * s0.b1**2  # k b^2
     g_abs = gtol * unit
     lim = arm.joint_limits
+    n = arm.n
     pot = _Potential(arm, r, F)
 
     if not np.all(np.abs(q) < lim):
@@ -329,56 +362,124 @@ def simulate(
 
     g_settle = _SETTLE_GRADIENT * unit
     t = 0.0
+    # joints resting against a stop (held at side * q_lim) and the side of their stop
+    active = np.zeros(n, dtype=bool)
+    side = np.zeros(n)
+    g_release = [0.1 * g_abs]  # doubled if an event root ever fails to bracket (see below)
+    method = _METHOD
+
+    def proj_grad(y):
+        g = pot.grad(y).copy()
+        g[active] = 0.0
+        return g
+
+    def free_lam_min(y):
+        free = ~active
+        if not free.any():
+            return np.inf
+        return float(np.linalg.eigvalsh(pot.hess(y)[np.ix_(free, free)])[0])
 
     def rhs(_t, y):
-        return -pot.grad(y)
+        return -proj_grad(y)
 
     def jac(_t, y):
-        return -pot.hess(y)
+        J = -pot.hess(y)
+        J[active, :] = 0.0
+        J[:, active] = 0.0
+        return J
 
     def ev_limit(_t, y):
-        return float(np.min(lim - np.abs(y)))
+        free = ~active
+        return float(np.min(lim[free] - np.abs(y[free]))) if free.any() else 1.0
 
     ev_limit.terminal, ev_limit.direction = True, -1
 
+    def ev_release(_t, y):
+        # side * dV/dq_i < 0: the potential presses joint i into its stop; > 0: pulls it back.
+        # Released above a pull of g_release (a fraction of the tolerance, not 0: a pull at
+        # rounding level, as at an equilibrium right at the stop, would make the event root
+        # ill-posed; such a chain is finished by the full Newton polish in finish()).
+        if not active.any():
+            return -1.0
+        return float(np.max(side[active] * pot.grad(y)[active])) - g_release[0]
+
+    ev_release.terminal, ev_release.direction = True, 1
+
     def ev_settle(_t, y):
         # negative only when the gradient is small AND the Hessian is positive definite
-        return max(float(np.linalg.norm(pot.grad(y))) - g_settle, -pot.lam_min(y))
+        return max(float(np.linalg.norm(proj_grad(y))) - g_settle, -free_lam_min(y))
 
     ev_settle.terminal, ev_settle.direction = True, -1
 
     def ev_converged(_t, y):
         # the flow itself reaches the tolerance (e.g. along the stable manifold of a saddle, or
         # at a nearly degenerate minimum); half of it, since event roots are interpolated
-        return float(np.linalg.norm(pot.grad(y))) - 0.5 * g_abs
+        return float(np.linalg.norm(proj_grad(y))) - 0.5 * g_abs
 
     ev_converged.terminal, ev_converged.direction = True, -1
 
+    def release_pulled(y) -> bool:
+        """Free the held joints the potential pulls back inside; True if any was freed."""
+        pulled = active & (side * pot.grad(y) > g_release[0])
+        active[pulled] = False
+        return bool(pulled.any())
+
+    def finish(y, it):
+        """Converged to the tolerance: an equilibrium, or at rest against a stop."""
+        if active.any():
+            g = pot.grad(y)
+            if np.all(side[active] * g[active] >= -g_abs):
+                # held with a force below the tolerance: an equilibrium at the stop, or just
+                # inside it (a limit point of the redundancy resolution, 1e-12 rad inside);
+                # Newton over every joint finds it if it lies inside the limits
+                q_p, it2, ok = _newton_polish(pot, y, g_abs, lim, require_convex=False)
+                if ok and np.all(np.abs(q_p) < lim):
+                    active[:] = False
+                    return _result(arm, pot, q_p, it + it2)
+            joints = np.flatnonzero(active)
+            return _result(arm, pot, y, it, "joint_limits", _rest_message(arm, y, joints))
+        return _result(arm, pot, y, it)
+
     settling = True  # phase 1: flow until settled, then Newton; phase 2: flow to the tolerance
-    for _round in range(_MAX_ROUNDS):
-        gn = float(np.linalg.norm(pot.grad(q)))
-        if settling and gn <= 2.0 * g_settle and pot.lam_min(q) > 0.0:  # 2: roots are interpolated
-            q_p, it, ok = _newton_polish(pot, q, g_abs, lim, require_convex=True)
+    for _round in range(_MAX_ROUNDS + 4 * n):
+        gn = float(np.linalg.norm(proj_grad(q)))
+        if settling and gn <= 2.0 * g_settle and free_lam_min(q) > 0.0:  # 2: interpolated roots
+            q_p, it, ok = _newton_polish(pot, q, g_abs, lim, require_convex=True, free=~active)
             nit += it
             if ok:
-                return _result(arm, pot, q_p, nit)
+                q = q_p
+                if not release_pulled(q):
+                    return finish(q, nit)
+                continue  # a held joint is pulled off its stop: flow on from here
             # the polish could not finish (e.g. a nearly singular Hessian): let the flow itself
             # go down to the tolerance from where the polish got to
             q = q_p
             settling = False
         if t >= _T_MAX:
             break
-        events = (ev_limit, ev_settle, ev_converged) if settling else (ev_limit, ev_converged)
-        sol = solve_ivp(
-            rhs,
-            (t, _T_MAX),
-            q,
-            method=_METHOD,
-            jac=jac,
-            rtol=_RTOL,
-            atol=_ATOL,
-            events=events,
-        )
+        events = (ev_limit, ev_release, ev_converged) + ((ev_settle,) if settling else ())
+        try:
+            sol = solve_ivp(
+                rhs,
+                (t, _T_MAX),
+                q,
+                method=method,
+                jac=jac,
+                rtol=_RTOL,
+                atol=_ATOL,
+                events=events,
+            )
+        except ValueError as exc:
+            if "different signs" not in str(exc):
+                raise
+            # an event function at rounding level of its threshold at a step boundary (the
+            # dense output and the step disagree in the last bit, and the root search finds no
+            # bracket): redo this leg with the release threshold moved off that level and the
+            # other stiff integrator
+            g_release[0] *= 2.0
+            method = "BDF"
+            continue
+        method = _METHOD
         nit += len(sol.t) - 1
         if sol.status == -1:
             return _result(
@@ -390,31 +491,42 @@ def simulate(
                 f"the flow integrator failed: {sol.message}",
             )
         t = float(sol.t[-1])
-        if sol.status == 1:
-            if sol.t_events[0].size:
-                q = sol.y_events[0][0].copy()
-                return _result(
-                    arm,
-                    pot,
-                    q,
-                    nit,
-                    "joint_limits",
-                    "the chain ran into a joint limit: " + _limit_message(arm, q),
-                )
-            if settling and sol.t_events[1].size:
-                q = sol.y_events[1][0].copy()
-                if pot.lam_min(q) > 0.0:
-                    continue  # settled: polish at the top of the loop
-                settling = False  # the Hessian turned definite only at the event root
-                continue
-            q = sol.y_events[-1][0].copy()
-            q_p, it, _ok = _newton_polish(pot, q, g_abs, lim, require_convex=False)
+        if sol.status != 1:
+            q = sol.y[:, -1].copy()
+            continue
+        # the earliest event ends this leg of the flow
+        hit = min((float(te[0]), k) for k, te in enumerate(sol.t_events) if te.size)[1]
+        q = sol.y_events[hit][0].copy()
+        if hit == 0:
+            # a free joint reached its stop: hold it there exactly
+            free = ~active
+            i = int(np.flatnonzero(free)[np.argmin(lim[free] - np.abs(q[free]))])
+            side[i] = 1.0 if q[i] > 0 else -1.0
+            q[i] = side[i] * lim[i]
+            active[i] = True
+            release_pulled(q)  # arrived moving outwards; freed at once if pulled back
+            continue
+        if hit == 1:
+            # the pull on a held joint reached g_release: let that joint go (the event root is
+            # interpolated, so release it by the event rather than by re-testing the threshold)
+            held = np.flatnonzero(active)
+            active[held[np.argmax(side[held] * pot.grad(q)[held])]] = False
+            release_pulled(q)
+            continue
+        if hit == 2:
+            # converged by the flow itself
+            q_p, it, _ok = _newton_polish(pot, q, g_abs, lim, require_convex=False, free=~active)
             nit += it
-            return _result(arm, pot, q_p, nit)
-        q = sol.y[:, -1].copy()
-    gn = float(np.linalg.norm(pot.grad(q)))
-    if gn <= g_abs:
-        return _result(arm, pot, q, nit)
+            if release_pulled(q_p):
+                q = q_p
+                continue
+            return finish(q_p, nit)
+        # settled (hit == 3): polish at the top of the loop if the Hessian is definite there
+        if free_lam_min(q) <= 0.0:
+            settling = False  # the Hessian turned definite only at the event root
+    gn = float(np.linalg.norm(proj_grad(q)))
+    if gn <= g_abs and not (active & (side * pot.grad(q) > g_release[0])).any():
+        return finish(q, nit)
     return _result(
         arm,
         pot,
