@@ -368,12 +368,17 @@ def simulate(
     g_release = [0.1 * g_abs]  # doubled if an event root ever fails to bracket (see below)
     method = _METHOD
 
+    # (the common case, no joint at a stop, takes the plain paths: these run at every step)
     def proj_grad(y):
+        if not active.any():
+            return pot.grad(y)
         g = pot.grad(y).copy()
         g[active] = 0.0
         return g
 
     def free_lam_min(y):
+        if not active.any():
+            return pot.lam_min(y)
         free = ~active
         if not free.any():
             return np.inf
@@ -384,8 +389,9 @@ def simulate(
 
     def jac(_t, y):
         J = -pot.hess(y)
-        J[active, :] = 0.0
-        J[:, active] = 0.0
+        if active.any():
+            J[active, :] = 0.0
+            J[:, active] = 0.0
         return J
 
     def ev_limit(_t, y):
@@ -457,7 +463,11 @@ def simulate(
             settling = False
         if t >= _T_MAX:
             break
-        events = (ev_limit, ev_release, ev_converged) + ((ev_settle,) if settling else ())
+        events = (
+            (ev_limit, ev_converged)
+            + ((ev_release,) if active.any() else ())
+            + ((ev_settle,) if settling else ())
+        )
         try:
             sol = solve_ivp(
                 rhs,
@@ -495,9 +505,10 @@ def simulate(
             q = sol.y[:, -1].copy()
             continue
         # the earliest event ends this leg of the flow
-        hit = min((float(te[0]), k) for k, te in enumerate(sol.t_events) if te.size)[1]
-        q = sol.y_events[hit][0].copy()
-        if hit == 0:
+        k = min((float(te[0]), k) for k, te in enumerate(sol.t_events) if te.size)[1]
+        hit = events[k]
+        q = sol.y_events[k][0].copy()
+        if hit is ev_limit:
             # a free joint reached its stop: hold it there exactly
             free = ~active
             i = int(np.flatnonzero(free)[np.argmin(lim[free] - np.abs(q[free]))])
@@ -506,14 +517,14 @@ def simulate(
             active[i] = True
             release_pulled(q)  # arrived moving outwards; freed at once if pulled back
             continue
-        if hit == 1:
+        if hit is ev_release:
             # the pull on a held joint reached g_release: let that joint go (the event root is
             # interpolated, so release it by the event rather than by re-testing the threshold)
             held = np.flatnonzero(active)
             active[held[np.argmax(side[held] * pot.grad(q)[held])]] = False
             release_pulled(q)
             continue
-        if hit == 2:
+        if hit is ev_converged:
             # converged by the flow itself
             q_p, it, _ok = _newton_polish(pot, q, g_abs, lim, require_convex=False, free=~active)
             nit += it
@@ -521,7 +532,7 @@ def simulate(
                 q = q_p
                 continue
             return finish(q_p, nit)
-        # settled (hit == 3): polish at the top of the loop if the Hessian is definite there
+        # settled (ev_settle): polish at the top of the loop if the Hessian is definite there
         if free_lam_min(q) <= 0.0:
             settling = False  # the Hessian turned definite only at the event root
     gn = float(np.linalg.norm(proj_grad(q)))
