@@ -126,6 +126,43 @@ def test_help_exits_0(capsys):
     assert "control-law" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--help"],
+        ["--json", "solve", "--help"],
+        ["control-law", "-h"],
+        ["equilibria", "--help"],
+        ["figures", "--help"],
+        ["ik", "--help"],
+        ["simulate", "--help"],
+        ["path", "--help"],
+        ["demo", "--help"],
+    ],
+)
+def test_help_with_json_is_still_exactly_one_json_object(capsys, argv):
+    code, obj, _ = run(capsys, *argv)
+    assert code == 0 and obj["status"] == "ok"
+    assert obj["help"].startswith("usage: dualtriangle")
+
+
+def test_no_negative_zero_in_json_or_csv(capsys, tmp_path):
+    # the straight pose: q = 0, end-point (2n b, 0) = (6, 0) by hand, Delta = 0, tau = 0 unloaded;
+    # the solver's zeros come out as -0.0 (negated zeros), which a reader should not see
+    argv = ["solve", 6, 0, "--json"]
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr().out
+    assert code == 0 and "-0.0" not in out
+    obj = json.loads(out)
+    assert obj["q"] == [0.0, 0.0, 0.0] and obj["endpoint"] == [6.0, 0.0]
+    assert all(math.copysign(1.0, x) == 1.0 for x in obj["q"] + obj["delta"])
+    csv_file = tmp_path / "p.csv"
+    code, obj, _ = run(capsys, "path", "--line", 6, 0, 5.9, 0.3, "--points", 2, "--out", csv_file)
+    assert code == 0
+    first = csv_file.read_text(encoding="utf-8").splitlines()[1].split(",")
+    assert first[4:7] == ["0.0", "0.0", "0.0"]  # q1..q3 of the straight pose
+
+
 # --------------------------------------------------------------------------------------
 # control-law
 
@@ -887,6 +924,14 @@ def test_path_other_invalid_requests(capsys, tmp_path):
     assert "radius" in obj["error"]["message"]
     code, obj, _ = run(capsys, "path", "--line", 5, 1, 4, 2, "--out", tmp_path)
     assert_error(code, obj, "invalid_parameters")
+    # --points resamples a line or circle; a CSV brings its own waypoints, so it is refused
+    wp = tmp_path / "wp.csv"
+    wp.write_text("x,y\n5,1\n4.8,1.4\n", encoding="utf-8")
+    code, obj, _ = run(capsys, "path", "--csv", wp, "--points", 5, "--out", tmp_path / "o.csv")
+    assert_error(code, obj, "invalid_parameters")
+    assert "--points 5" in obj["error"]["message"] and "--csv" in obj["error"]["message"]
+    code, obj, _ = run(capsys, "path", "--csv", wp, "--out", tmp_path / "o.csv")
+    assert code == 0 and obj["points"] == 2
     blocker = tmp_path / "a_file"
     blocker.write_text("", encoding="utf-8")
     code, obj, _ = run(capsys, "path", "--line", 5, 1, 4, 2, "--out", blocker / "o.csv")

@@ -102,6 +102,22 @@ def test_answers_on_a_joint_limit_are_confirmed_by_the_simulation():
     assert np.allclose(q, sol.q, atol=1e-9)
 
 
+def test_eq2_failure_names_the_parameters_and_the_threshold():
+    # a/b = 0.5: the threshold of eq. (2) is 2b(1 - (a/b)^2) = 2 (1 - 0.25) = 1.5 > L0 = 1.0
+    arm = Manipulator.symmetric(3, a=0.5, b=1.0, k=1.0, L0=1.0)
+    sol = solve(arm, (5.0, 1.0))
+    assert sol.status == "unstable_parameters" and not sol.success
+    assert "segment 1" in sol.message and "eq. 2" in sol.message
+    assert "L0 = 1.0" in sol.message and "= 1.5" in sol.message and "a = 0.5" in sol.message
+    # a general segment is judged by its stiffness at q = 0 with both rest lengths L0: for
+    # equal triangles eq. (3) gives K(0) = k (L0 b - 2 (b^2 - a^2)) = 1.0 - 1.5 = -0.5
+    gen = Manipulator((Segment(0.5, 1.0, 0.5, 1.0, 1.0, 1.000001, 1.0),) * 3)
+    sol = solve(gen, (5.0, 1.0))
+    assert sol.status == "unstable_parameters"
+    K0 = float(sol.message.split("K = ")[1].split(" ")[0])
+    assert K0 == pytest.approx(-0.5, abs=1e-5)
+
+
 def test_single_result_fields():
     F = (0.05, -0.1)
     sol = solve(PAPER, (5.0, 1.0), F, q0=Q0)

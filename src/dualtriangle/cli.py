@@ -21,7 +21,9 @@ is a bug and propagates with its traceback (exit 1) rather than being reported a
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import io
 import json
 import math
 import re
@@ -47,6 +49,8 @@ DEMO_Q0 = (-0.1, 0.1, 0.1)
 DEMO_FORCE = (0.0, -0.05)
 #: The demo path ends this fraction of the reach away from joint 1, at 45 degrees.
 DEMO_END_FRACTION = 0.85
+#: Waypoints of a ``path --line`` / ``--circle`` without ``--points``.
+PATH_POINTS = 20
 #: Paths with at least this many waypoints report progress on stderr.
 PROGRESS_MIN_POINTS = 50
 
@@ -312,9 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--points",
         type=_int_at_least(2),
-        default=20,
+        default=None,
         metavar="N",
-        help="waypoints on a line or circle (default 20)",
+        help=f"waypoints on a line or circle (default {PATH_POINTS}); not with --csv",
     )
     p.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file to write")
     p.add_argument("--no-progress", action="store_true", help="no progress on stderr")
@@ -392,7 +396,8 @@ def _clean(obj):
         return int(obj)
     if isinstance(obj, (float, np.floating)):
         x = float(obj)
-        return x if math.isfinite(x) else None
+        # + 0.0 turns -0.0 (e.g. the negated zero of a straight pose) into 0.0
+        return x + 0.0 if math.isfinite(x) else None
     if isinstance(obj, Path):
         return str(obj)
     return obj
@@ -408,7 +413,7 @@ def _fmt(x, digits: int = 6) -> str:
     x = float(x)
     if not math.isfinite(x):
         return "-"
-    return f"{x:.{digits}g}"
+    return f"{x + 0.0:.{digits}g}"
 
 
 def _deg(x) -> str:
@@ -653,7 +658,13 @@ def _solution_text(p: dict, target, force, objective) -> str:
         f"  end-point {_vec(p['endpoint'], 12)}",
         f"  stable: smallest Hessian eigenvalue {_fmt(np.min(ev))} > 0",
         "  load margin: "
-        + ("none (no load factor > 1 loses stability)" if margin is None else f"x{_fmt(margin)}"),
+        + (
+            f"x{_fmt(margin)} (the force times this loses stability or a spring)"
+            if margin is not None
+            else "none (zero force)"
+            if not any(force)
+            else "none (no load factor > 1 loses stability or a spring)"
+        ),
         f"  simulated from q0: end-point error {_fmt(p['simulated']['endpoint_error'], 3)}",
     ]
     return "\n".join(lines)
@@ -717,7 +728,8 @@ def _cmd_simulate(args) -> _Report:
     }
     text = "\n".join(
         [
-            f"simulate: {n} segments, force ({_fmt(force[0])}, {_fmt(force[1])}), released from "
+            f"simulate: {n} segment{'s' if n != 1 else ''}, "
+            f"force ({_fmt(force[0])}, {_fmt(force[1])}), released from "
             + ("the straight pose" if q_start is None else _vec(q_start)),
             "  q = " + _vec(q, 10) + " rad",
             "    = (" + ", ".join(_deg(x) for x in q) + ") deg",
@@ -814,7 +826,7 @@ def _csv_columns(n: int) -> list[str]:
 
 def _cell(x) -> str:
     x = float(x)
-    return repr(x) if math.isfinite(x) else ""
+    return repr(x + 0.0) if math.isfinite(x) else ""
 
 
 def _path_arrays(res, n: int, m: int) -> dict:
@@ -918,14 +930,20 @@ def _run_path(arm, targets, force, q0, objective, out: Path, progress) -> _PathR
 def _targets(args) -> np.ndarray:
     from .pipeline import circle_path, line_path
 
+    m = PATH_POINTS if args.points is None else args.points
     if args.line is not None:
         x0, y0, x1, y1 = args.line
-        return np.asarray(line_path((x0, y0), (x1, y1), args.points), dtype=float)
+        return np.asarray(line_path((x0, y0), (x1, y1), m), dtype=float)
     if args.circle is not None:
         cx, cy, r = args.circle
         if r <= 0:
             raise invalid(f"--circle radius must be positive, got {r!r}")
-        return np.asarray(circle_path((cx, cy), r, args.points), dtype=float)
+        return np.asarray(circle_path((cx, cy), r, m), dtype=float)
+    if args.points is not None:
+        raise invalid(
+            f"--points {args.points} applies to --line and --circle; --csv {args.csv} gives "
+            "its own waypoints"
+        )
     return _read_waypoints(args.csv)
 
 
@@ -1143,10 +1161,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     as_json = _wants_json(argv)
     parser = build_parser()
     try:
+        help_text = io.StringIO()
         try:
-            args = parser.parse_args(argv)
+            with contextlib.redirect_stdout(help_text if as_json else sys.stdout):
+                args = parser.parse_args(argv)
         except SystemExit as exc:  # --help
-            return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+            code = int(exc.code or 0) if not isinstance(exc.code, str) else 2
+            if as_json:  # still exactly one JSON object on stdout
+                payload = {"status": "ok", "help": help_text.getvalue()}
+                sys.stdout.write(_dumps(payload) + "\n")
+                sys.stdout.flush()
+            return code
         handler: Callable[[argparse.Namespace], _Report] = args.handler
         report = handler(args)
     except _UsageError as exc:

@@ -37,7 +37,7 @@ from . import loads, statics
 from .errors import OK, as_finite_array, check_positive_finite, invalid
 from .manipulator import Manipulator
 from .redundancy import IKResult, ik
-from .segment import satisfies_monotonicity
+from .segment import monotonicity_threshold, satisfies_monotonicity, stiffness
 
 __all__ = [
     "OBJECTIVES",
@@ -274,14 +274,7 @@ def solve(
     # eq. (2): parameters that make a segment two-mode at q = 0 are refused outright
     bad_seg = [i for i, s in enumerate(arm.segments) if not satisfies_monotonicity(s)]
     if bad_seg:
-        s = arm.segments[bad_seg[0]]
-        fail(
-            np.ones(N, dtype=bool),
-            "unstable_parameters",
-            f"segment {bad_seg[0] + 1} fails the monotonicity condition (eq. 2): "
-            f"stiffness at q = 0 with rest lengths L0 = {s.L0!r} is not positive "
-            f"(L0 must exceed 2b(1 - (a/b)^2) for a symmetric segment)",
-        )
+        fail(np.ones(N, dtype=bool), "unstable_parameters", _eq2_message(arm, bad_seg[0]))
 
     # q0 within the limits
     if not bool(arm.within_limits(q0)):
@@ -420,6 +413,23 @@ def solve(
         target=T,
         force=F,
         q0=q0,
+    )
+
+
+def _eq2_message(arm, i):
+    """Why segment i fails eq. (2), with the numbers."""
+    s = arm.segments[i]
+    head = f"segment {i + 1} fails the monotonicity condition (eq. 2): "
+    if s.is_symmetric:
+        thr = monotonicity_threshold(s.a1, s.b1)
+        return head + (
+            f"L0 = {float(s.L0)!r} <= 2b(1 - (a/b)^2) = {float(thr)!r} "
+            f"(a = {float(s.a1)!r}, b = {float(s.b1)!r}): with equal rest lengths the stiffness "
+            "at q = 0 is not positive"
+        )
+    K0 = float(stiffness(s, 0.0, s.rest_lengths_nominal))
+    return head + (
+        f"its stiffness at q = 0 with both rest lengths L0 = {float(s.L0)!r} is K = {K0!r} <= 0"
     )
 
 
