@@ -118,6 +118,20 @@ def test_eq2_failure_names_the_parameters_and_the_threshold():
     assert K0 == pytest.approx(-0.5, abs=1e-5)
 
 
+def test_the_pipeline_is_confirmed_in_any_consistent_units():
+    # the paper's arm in metres and N/m (b = 1 mm, k = 1e-4): the same angles as in units of b,
+    # rest lengths x b, torques x k b^2 ... and the simulator must settle (it did not)
+    b, k = 1e-3, 1e-4
+    arm = Manipulator.symmetric(3, a=1.1 * b, b=b, k=k, L0=0.7 * b)
+    ref = solve(PAPER, (5.0, 1.0), force=(0.0, -0.05), q0=Q0)
+    sol = solve(arm, (5.0 * b, 1.0 * b), force=(0.0, -0.05 * k * b), q0=Q0)
+    assert ref.success and sol.success, sol.message
+    assert np.allclose(sol.q, ref.q, atol=1e-12)
+    assert np.allclose(sol.rest_lengths, ref.rest_lengths * b, rtol=1e-12)
+    assert sol.simulated.endpoint_error <= 1e-9 * b
+    assert sol.load_margin == pytest.approx(ref.load_margin, rel=1e-12)
+
+
 def test_single_result_fields():
     F = (0.05, -0.1)
     sol = solve(PAPER, (5.0, 1.0), F, q0=Q0)

@@ -216,6 +216,25 @@ def test_a_chain_that_comes_to_rest_against_a_stop_is_joint_limits_at_the_stop()
     assert abs(g[1]) < 1e-10  # the free joint is in equilibrium
 
 
+@pytest.mark.parametrize(("b", "k"), [(1e-3, 1e-4), (1e3, 1e4), (0.05, 2e3)])
+def test_any_consistent_units_give_the_same_equilibrium(b, k):
+    # lengths x b, stiffness x k, force x k b: V scales by k b^2 and the equilibrium angles
+    # cannot change (dimensional analysis); the flow must settle in any such units (it did not
+    # for k b^2 = 1e-10: its time limit was in absolute time)
+    rng = np.random.default_rng(3)
+    rest = rng.uniform(0.5, 0.9, (3, 2))
+    F = np.array([0.02, -0.05])
+    start = np.array([-0.1, 0.1, 0.1])
+    ref = simulate(PAPER, rest, F, start)
+    arm = Manipulator.symmetric(3, a=1.1 * b, b=b, k=k, L0=0.7 * b)
+    res = simulate(arm, rest * b, F * k * b, start)
+    assert ref.success and res.success and res.stable
+    assert np.allclose(res.q, ref.q, atol=1e-10)
+    g = ld.potential_gradient(arm, res.q, rest * b, F * k * b)
+    assert np.linalg.norm(g) < 1e-10 * k * b**2
+    assert np.allclose(res.hessian_eigenvalues, ref.hessian_eigenvalues * k * b**2, rtol=1e-9)
+
+
 @pytest.mark.parametrize(
     "rest, kwargs",
     [

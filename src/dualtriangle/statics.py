@@ -384,11 +384,15 @@ def simulate(
             return np.inf
         return float(np.linalg.eigvalsh(pot.hess(y)[np.ix_(free, free)])[0])
 
+    # time in units of the damping over k b^2 (the potential's own scale), so that the flow, its
+    # time limit and the integrator tolerances do not depend on the units of k and b
+    inv_unit = 1.0 / unit
+
     def rhs(_t, y):
-        return -proj_grad(y)
+        return -inv_unit * proj_grad(y)
 
     def jac(_t, y):
-        J = -pot.hess(y)
+        J = -inv_unit * pot.hess(y)
         if active.any():
             J[active, :] = 0.0
             J[:, active] = 0.0
