@@ -939,6 +939,32 @@ def test_path_other_invalid_requests(capsys, tmp_path):
     assert obj["error"]["message"].startswith("--out: cannot write")
 
 
+def test_path_and_equilibria_read_the_config_file_and_flags_override_it(capsys, tmp_path):
+    cfg = tmp_path / "arm.toml"
+    cfg.write_text("q0 = [-0.1, 0.1, 0.1]\nforce = [0.0, -0.05]\n", encoding="utf-8")
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    line = ["--line", 5, 1, 4, 2.5, "--points", 4]
+    code, _, _ = run(capsys, "path", *line, "--config", cfg, "--out", a)
+    assert code == 0
+    flags = ["--q0", -0.1, 0.1, 0.1, "--force", 0, -0.05]
+    code, _, _ = run(capsys, "path", *line, *flags, "--out", b)
+    assert code == 0
+    assert a.read_text(encoding="utf-8") == b.read_text(encoding="utf-8")
+    # a flag wins over the file: unloaded, the joint torques vanish and so Delta is eq. (4)'s
+    code, _, _ = run(capsys, "path", *line, "--config", cfg, "--force", 0, 0, "--out", a)
+    rows = list(csv.DictReader(a.open(encoding="utf-8")))
+    q = np.array([[float(r[f"q{i}"]) for i in (1, 2, 3)] for r in rows])
+    d = np.array([[float(r[f"delta{i}"]) for i in (1, 2, 3)] for r in rows])
+    assert np.allclose(d, sg.control_law(PAPER, q, 0.0).delta, atol=1e-13)
+    # equilibria: the file's segment, and --L0 over it
+    cfg.write_text("a = 0.5\nL0 = 1.0\n", encoding="utf-8")
+    code, obj, _ = run(capsys, "equilibria", "--rest-lengths", 0.7, 0.7, "--config", cfg)
+    assert code == 0 and len(obj["equilibria"]) == 3  # a/b = 0.5, L0 = 1 < 1.5: two-mode
+    code, obj, _ = run(capsys, "equilibria", "--rest-lengths", 1.6, 1.6, "--config", cfg)
+    assert [e["q"] for e in obj["equilibria"]] == [0.0]  # equal rest lengths 1.6 > 1.5: one
+    assert obj["equilibria"][0]["stiffness"] == pytest.approx(1.6 - 1.5, abs=1e-12)  # eq. (3)
+
+
 # --------------------------------------------------------------------------------------
 # demo
 
@@ -982,6 +1008,27 @@ def test_demo_table_and_failure(capsys, tmp_path):
     assert code == 1 and obj["status"] == "error"
     assert obj["cases"][0]["solved"] == 2 and obj["cases"][1]["solved"] < 2
     assert obj["error"]["code"] == next(iter(obj["cases"][1]["failed"]))
+
+
+def test_demo_default_folder_and_config_force(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = tmp_path / "arm.toml"
+    cfg.write_text("force = [0.0, -0.02]\n", encoding="utf-8")
+    code, obj, _ = run(capsys, "demo", "--points", 2, "--no-figures", "--config", cfg)
+    assert code == 0 and obj["out_dir"] == "dualtriangle-demo"
+    assert sorted(p.name for p in (tmp_path / "dualtriangle-demo").iterdir()) == [
+        "path_loaded.csv",
+        "path_unloaded.csv",
+    ]
+    assert obj["cases"][1]["force"] == [0.0, -0.02]  # the file's force for the loaded run
+    code, obj, _ = run(
+        capsys, "demo", "--points", 2, "--no-figures", "--config", cfg, "--force", 0.01, 0
+    )
+    assert code == 0 and obj["cases"][1]["force"] == [0.01, 0.0]  # the flag wins
+    # the loaded run's first waypoint is the end-point at q0 = (-0.1, 0.1, 0.1): no motion
+    rows = read_rows(obj["cases"][1]["file"])
+    q = np.array([float(rows[0][f"q{i}"]) for i in (1, 2, 3)])
+    assert np.allclose(q, PAPER_Q0, atol=1e-12)
 
 
 # --------------------------------------------------------------------------------------
