@@ -997,6 +997,21 @@ def test_demo_writes_everything_and_confirms_every_point(capsys, tmp_path):
             assert Path(f).read_bytes()[:8] == PNG_MAGIC
 
 
+def test_demo_passes_its_arm_to_the_figures(capsys, tmp_path, monkeypatch):
+    from dualtriangle import figures
+
+    got = []
+
+    def fake_make_figures(out_dir, **kw):  # record; the real figures are tested elsewhere
+        got.append(kw)
+        return []
+
+    monkeypatch.setattr(figures, "make_figures", fake_make_figures)
+    code, _, _ = run(capsys, "demo", "--out", tmp_path / "d", "--points", 2, "--a", 1.0)
+    assert code == 0
+    assert got == [{"arm": Manipulator.symmetric(3, a=1.0)}]
+
+
 def test_demo_table_and_failure(capsys, tmp_path):
     assert main(["demo", "--out", str(tmp_path / "d"), "--points", "2", "--no-figures"]) == 0
     out, _ = capsys.readouterr()
@@ -1039,7 +1054,8 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 def test_figures_writes_png_files(capsys, tmp_path):
     code, obj, err = run(capsys, "figures", "--out", tmp_path / "figs", "--only", "2", "fig3")
-    assert code == 0 and set(obj) == {"status", "files"} and obj["status"] == "ok"
+    assert code == 0 and set(obj) == {"status", "files", "notes"} and obj["status"] == "ok"
+    assert obj["notes"] == []
     names = [Path(f).name for f in obj["files"]]
     assert [n[:5] for n in names] == ["fig2_", "fig3_"]
     for f in obj["files"]:
@@ -1049,18 +1065,141 @@ def test_figures_writes_png_files(capsys, tmp_path):
     assert "wrote" in err  # progress goes to stderr, stdout holds only the JSON
 
 
+def _spy_figure_data(monkeypatch):
+    """Record the control-law curves fig3 plots and the arms fig4-6 draw (real drawing)."""
+    from dualtriangle import figures, plots
+
+    seen = {"curves": [], "arms": []}
+    real_curves, real_draw = figures.control_law_curves, plots.draw_manipulator
+
+    def curves(a, L0_values, **kw):
+        out = real_curves(a, L0_values, **kw)
+        seen["curves"].append((a, kw, out))
+        return out
+
+    def draw(ax, arm, q, **kw):
+        seen["arms"].append(arm)
+        return real_draw(ax, arm, q, **kw)
+
+    monkeypatch.setattr(figures, "control_law_curves", curves)
+    monkeypatch.setattr(plots, "draw_manipulator", draw)
+    return seen
+
+
+def _eq4(q, a, b, L0):
+    # eq. (4), unloaded, written out here
+    return (L0 * b * np.sin(q / 2) - (b * b - a * a) * np.sin(q)) / (a * np.cos(q / 2))
+
+
+def test_figures_takes_segment_parameters(capsys, tmp_path, monkeypatch):
+    seen = _spy_figure_data(monkeypatch)
+    out = tmp_path / "figs"
+    code, obj, _ = run(capsys, "figures", "--a", 1.0, "--L0", 1.0, "--only", 3, 4, "--out", out)
+    assert code == 0 and obj["status"] == "ok" and obj["notes"] == []
+    assert [Path(f).name[:5] for f in obj["files"]] == ["fig3_", "fig4_"]
+    for f in obj["files"]:
+        assert Path(f).read_bytes()[:8] == PNG_MAGIC
+    assert sorted(p.name for p in out.iterdir()) == sorted(Path(f).name for f in obj["files"])
+    # fig3 plots eq. (4) for a = 1 (b = 1 by default), with L0 = 1 among its curves
+    ((a, kw, curves),) = seen["curves"]
+    assert a == 1.0 and kw == {"b": 1.0, "k": 1.0}
+    assert [c["L0"] for c in curves] == [0.3, 0.7, 1.0, 1.5]
+    for c in curves:
+        np.testing.assert_allclose(c["delta"], _eq4(c["q"], 1.0, 1.0, c["L0"]), atol=1e-12)
+        assert np.all(np.abs(c["q"]) < math.pi / 2)  # joint limit pi - 2 atan(a/b) = pi/2
+    # fig4 draws the 3-segment arm with a = 1, L0 = 1 (straight and bent)
+    assert seen["arms"] == [Manipulator.symmetric(3, a=1.0, L0=1.0)] * 2
+
+
+def test_figures_reads_config_and_flags_override(capsys, tmp_path, monkeypatch):
+    seen = _spy_figure_data(monkeypatch)
+    cfg = tmp_path / "arm.toml"
+    cfg.write_text("n_segments = 3\na = 0.9\nk = 2.0\nL0 = 0.8\n", encoding="utf-8")
+    code, obj, _ = run(
+        capsys, "figures", "--config", cfg, "--L0", 1.2, "--only", 3, "--out", tmp_path / "u"
+    )
+    assert code == 0
+    ((a, kw, curves),) = seen["curves"]
+    assert a == 0.9 and kw == {"b": 1.0, "k": 2.0}  # the file's a and k
+    assert [c["L0"] for c in curves] == [0.3, 0.7, 1.0, 1.2, 1.5]  # the flag's L0 added
+    # a per-segment file: fig4 draws exactly that arm
+    cfg = tmp_path / "segs.toml"
+    cfg.write_text(
+        "[[segments]]\na1 = 1.1\nb1 = 1.0\na2 = 1.0\nb2 = 1.0\nk1 = 1.0\nk2 = 1.2\nL0 = 0.7\n"
+        "[[segments]]\na = 0.9\nb = 0.8\nk = 1.0\nL0 = 0.6\n",
+        encoding="utf-8",
+    )
+    code, obj, _ = run(capsys, "figures", "--config", cfg, "--only", 4, "--out", tmp_path / "s")
+    assert code == 0 and [Path(f).name[:5] for f in obj["files"]] == ["fig4_"]
+    arm = Manipulator(
+        segments=(
+            Segment(a1=1.1, b1=1.0, a2=1.0, b2=1.0, k1=1.0, k2=1.2, L0=0.7),
+            Segment.symmetric(a=0.9, b=0.8, k=1.0, L0=0.6),
+        )
+    )
+    assert seen["arms"] == [arm, arm]
+
+
+def test_figures_notes_for_other_arms(capsys, tmp_path, monkeypatch):
+    from dualtriangle import figures
+
+    drawn = []
+
+    def stub(path, **kw):  # record, write a placeholder: the drawing is tested elsewhere
+        drawn.append(kw)
+        Path(path).write_bytes(PNG_MAGIC)
+        return Path(path)
+
+    for name in ("fig2", "fig3", "fig4", "fig5", "fig6"):
+        monkeypatch.setattr(figures, name, stub)
+    code, obj, err = run(capsys, "figures", "--segments", 4, "--out", tmp_path / "four")
+    assert code == 0 and obj["status"] == "ok"
+    names = [Path(f).name for f in obj["files"]]
+    assert [n[:5] for n in names] == ["fig2_", "fig3_", "fig4_", "fig6_"]
+    assert names[-1] == "fig6_control_inputs_caption_params.png"
+    assert [n.split(" ")[0] for n in obj["notes"]] == ["fig5", "fig6"]
+    assert all("3-segment" in n for n in obj["notes"]) and "fig5 skipped" in err
+    assert drawn[2]["arm"] == Manipulator.symmetric(4)
+    # segment 1 of a file not symmetric: fig2/fig3 use the paper's values and say so
+    cfg = tmp_path / "asym.toml"
+    cfg.write_text(
+        "[[segments]]\na1 = 1.1\nb1 = 1.0\na2 = 1.0\nb2 = 1.0\nk1 = 1.0\nk2 = 1.2\nL0 = 0.9\n",
+        encoding="utf-8",
+    )
+    drawn.clear()
+    code, obj, _ = run(capsys, "figures", "--config", cfg, "--only", 2, 3, "--out", tmp_path / "a")
+    assert code == 0 and len(obj["notes"]) == 2
+    assert all("segment 1 is not symmetric" in n for n in obj["notes"])
+    assert drawn[0]["a"] == 1.1 and drawn[1]["L0"] == 0.7
+
+
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
         (["--only", "fig9"], "--only: unknown figure 'fig9'"),
-        (["--a", "2"], "takes no segment parameters"),
+        (["--a", "-2"], "argument --a: must be a positive finite number"),
+        (["--L0", "0"], "argument --L0: must be a positive finite number"),
+        (["--k", "inf"], "argument --k: must be a positive finite number"),
+        (["--segments", "0"], "argument --segments: must be an integer >= 1"),
+        (["--segments", "4", "--only", "5"], "fig5 needs a 3-segment arm"),
+        (["--segments", "2", "--only", "2", "6"], "fig6 needs a 3-segment arm"),
+        (["--config", "missing.toml"], "missing.toml"),
+        (["--config", "BAD"], "bad.toml: a must be a positive finite number, got -1"),
+        (["--config", "SEGS", "--a", "1.0"], "--a cannot override the per-segment"),
     ],
 )
 def test_figures_bad_requests(capsys, tmp_path, argv, needle):
-    code, obj, _ = run(capsys, "figures", "--out", tmp_path, *argv)
+    (tmp_path / "bad.toml").write_text("a = -1\n", encoding="utf-8")
+    (tmp_path / "segs.toml").write_text(
+        "[[segments]]\na = 1.0\nb = 1.0\nk = 1.0\nL0 = 0.7\n", encoding="utf-8"
+    )
+    files = {"BAD": tmp_path / "bad.toml", "SEGS": tmp_path / "segs.toml"}
+    argv = [str(files.get(a, a)) if a != "missing.toml" else str(tmp_path / a) for a in argv]
+    out = tmp_path / "out"
+    code, obj, _ = run(capsys, "figures", "--out", out, *argv)
     assert_error(code, obj, "invalid_parameters")
     assert needle in obj["error"]["message"]
-    assert list(tmp_path.iterdir()) == []
+    assert not out.exists()  # nothing written
 
 
 def test_figures_without_matplotlib_is_a_clear_error(capsys, tmp_path, monkeypatch):

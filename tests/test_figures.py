@@ -8,6 +8,8 @@ differences and dense scans.
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import matplotlib
 
@@ -48,10 +50,21 @@ def all_figures(tmp_path_factory):
     return out, paths, seen
 
 
+DEFAULT_FILES = [
+    "fig2_torque_angle.png",
+    "fig3_control_law.png",
+    "fig4_manipulator.png",
+    "fig5_redundancy.png",
+    "fig6_control_inputs.png",
+    "fig6_control_inputs_caption_params.png",
+]
+
+
 def test_make_figures_writes_valid_pngs(all_figures):
     out, paths, seen = all_figures
-    assert seen == paths
+    assert seen == paths  # the paper's arm: no notes, only the files
     names = [p.name for p in paths]
+    assert names == DEFAULT_FILES
     for n in (2, 3, 4, 5, 6):
         assert any(name.startswith(f"fig{n}_") for name in names), names
     assert sorted(p.name for p in out.iterdir()) == sorted(names)
@@ -319,3 +332,278 @@ def test_fig6_path_and_box():
     # the straight pose's end-point (6, 0) and the paper's fig. 6 extent lie in the box
     assert x0 < -1.5 and x1 > 6.0 and y0 < -4.9 and y1 > 4.9
     assert x1 < 6.0 + 0.16 and max(-y0, y1) < 5.0 + 0.16
+
+
+# --------------------------------------------------------------------------------------
+# make_figures(arm=...): which parameters reach which figure
+
+
+def _stub_figures(monkeypatch):
+    """Replace the drawing functions by stubs that record their keyword arguments."""
+    calls = []
+
+    def stub(name):
+        def draw(path, **kw):
+            calls.append((name, kw))
+            path = Path(path)
+            path.write_bytes(b"stub")
+            return path
+
+        return draw
+
+    for name in ("fig2", "fig3", "fig4", "fig5", "fig6"):
+        monkeypatch.setattr(figures, name, stub(name))
+    return calls
+
+
+def _by_name(calls):
+    out = {}
+    for name, kw in calls:
+        key = "fig6_caption" if kw.get("params") == "caption" else name
+        out[key] = kw
+    return out
+
+
+def test_default_arm_is_the_papers(monkeypatch, tmp_path):
+    calls = _stub_figures(monkeypatch)
+    paths = figures.make_figures(tmp_path)
+    assert [p.name for p in paths] == DEFAULT_FILES
+    kw = _by_name(calls)
+    paper = Manipulator.symmetric(3, a=1.1, b=1.0, k=1.0, L0=0.7)
+    assert kw["fig2"] == {"a": 1.1, "b": 1.0, "k": 1.0, "note": ""}
+    assert kw["fig3"] == {"a": 1.1, "b": 1.0, "k": 1.0, "L0": 0.7, "note": ""}
+    assert kw["fig4"]["arm"] == paper and kw["fig5"]["arm"] == paper
+    assert kw["fig5"]["q0"] == (-0.1, 0.1, 0.1)
+    assert kw["fig6"] == {"params": "text", "arm": paper}
+    assert kw["fig6_caption"] == {"params": "caption"}  # the caption's own arm
+
+
+def test_uniform_arm_parameters_reach_every_figure(monkeypatch, tmp_path):
+    calls = _stub_figures(monkeypatch)
+    arm = Manipulator.symmetric(3, a=0.8, b=2.0, k=3.0, L0=1.3)
+    seen = []
+    paths = figures.make_figures(tmp_path, arm=arm, progress=seen.append)
+    assert [p.name for p in paths] == DEFAULT_FILES and seen == paths
+    kw = _by_name(calls)
+    assert kw["fig2"] == {"a": 0.8, "b": 2.0, "k": 3.0, "note": ""}
+    assert kw["fig3"] == {"a": 0.8, "b": 2.0, "k": 3.0, "L0": 1.3, "note": ""}
+    for name in ("fig4", "fig5", "fig6"):
+        assert kw[name]["arm"] is arm
+    assert kw["fig6_caption"] == {"params": "caption"}
+
+
+def test_arm_without_three_segments_skips_fig5_and_fig6(monkeypatch, tmp_path):
+    calls = _stub_figures(monkeypatch)
+    arm = Manipulator.symmetric(4, a=1.0, L0=0.9)
+    seen = []
+    paths = figures.make_figures(tmp_path / "all", arm=arm, progress=seen.append)
+    names = [p.name for p in paths]
+    assert names == [DEFAULT_FILES[i] for i in (0, 1, 2, 5)]  # no fig5, no fig6 (text)
+    notes = [x for x in seen if isinstance(x, str)]
+    assert len(notes) == 2
+    assert notes[0].startswith("fig5 skipped") and notes[1].startswith("fig6 skipped")
+    assert all("3-segment" in n and "4 segments" in n for n in notes)
+    assert _by_name(calls)["fig4"]["arm"] is arm
+    # asked for explicitly: an error before anything is written
+    for which in ([5], ["fig6"], [6], [2, 5]):
+        n_calls = len(calls)
+        with pytest.raises(DualTriangleError) as e:
+            figures.make_figures(tmp_path / "only", which=which, arm=arm)
+        assert e.value.code == "invalid_parameters" and "3-segment" in e.value.message
+        assert not (tmp_path / "only").exists() and len(calls) == n_calls
+    # the caption variant does not depend on the arm
+    (p,) = figures.make_figures(tmp_path / "cap", which=["fig6_caption"], arm=arm)
+    assert p.name == DEFAULT_FILES[5]
+
+
+def test_without_progress_notes_go_to_stderr(monkeypatch, tmp_path, capsys):
+    _stub_figures(monkeypatch)
+    figures.make_figures(tmp_path, which=[2, 4], arm=Manipulator.symmetric(1))
+    assert capsys.readouterr().err == ""
+    figures.make_figures(tmp_path, arm=Manipulator.symmetric(2))
+    err = capsys.readouterr().err
+    assert "fig5 skipped" in err and "fig6 skipped" in err
+
+
+def test_unequal_arm(monkeypatch, tmp_path):
+    calls = _stub_figures(monkeypatch)
+    general = Segment(a1=0.8, b1=1.2, a2=1.0, b2=0.9, k1=1.0, k2=2.0, L0=1.0)
+    sym = Segment.symmetric(a=0.9, b=0.8, k=2.0, L0=0.6)
+    # segment 1 symmetric: fig2/fig3 use it
+    arm = Manipulator(segments=(sym, general, Segment.symmetric()))
+    figures.make_figures(tmp_path / "a", arm=arm, which=[2, 3, 4, 5, 6])
+    kw = _by_name(calls)
+    assert kw["fig2"] == {"a": 0.9, "b": 0.8, "k": 2.0, "note": ""}
+    assert kw["fig3"] == {"a": 0.9, "b": 0.8, "k": 2.0, "L0": 0.6, "note": ""}
+    assert kw["fig4"]["arm"] is arm and kw["fig5"]["arm"] is arm and kw["fig6"]["arm"] is arm
+    # segment 1 not symmetric: the paper's a, b, k, L0, with a note in the title and to progress
+    calls.clear()
+    arm = Manipulator(segments=(general, sym, sym))
+    seen = []
+    figures.make_figures(tmp_path / "b", arm=arm, which=[2, 3], progress=seen.append)
+    kw = _by_name(calls)
+    assert (kw["fig2"]["a"], kw["fig2"]["b"], kw["fig2"]["k"]) == (1.1, 1.0, 1.0)
+    assert (kw["fig3"]["a"], kw["fig3"]["L0"]) == (1.1, 0.7)
+    for name in ("fig2", "fig3"):
+        assert "segment 1 is not symmetric" in kw[name]["note"]
+    notes = [x for x in seen if isinstance(x, str)]
+    assert [n.split(":")[0] for n in notes] == ["fig2", "fig3"]
+    with pytest.raises(DualTriangleError):
+        figures.make_figures(tmp_path / "c", arm=(sym, sym, sym))
+
+
+# --------------------------------------------------------------------------------------
+# the given parameters in the drawn data (real figures, artists read back)
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """Figures written by figures._save, kept for inspection (the files are still written)."""
+    figs = {}
+    real = figures._save
+
+    def save(fig, path):
+        figs[Path(path).name[:4]] = fig
+        return real(fig, path)
+
+    monkeypatch.setattr(figures, "_save", save)
+    return figs
+
+
+def test_fig2_fig3_plot_the_given_segment(saved_figures, tmp_path):
+    a, b, k, L0 = 0.9, 1.0, 2.0, 1.2
+    arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+    paths = figures.make_figures(tmp_path, which=[2, 3], arm=arm)
+    assert [p.read_bytes()[:8] for p in paths] == [PNG_SIGNATURE] * 2
+    # fig2, right panel: M(q) of eq. (3) with Delta = 0 for the given a and k, one per L0 (b)
+    ax = saved_figures["fig2"].axes[1]
+    assert "a/b = 0.9" in ax.get_title()
+    curves = [ln for ln in ax.get_lines() if ln.get_label().startswith("$L^0$")]
+    assert len(curves) == 5
+    for ln in curves:
+        L = float(re.match(r"\$L\^0\$ = ([\d.]+)b", ln.get_label()).group(1)) * b
+        q = np.radians(ln.get_xdata())
+        np.testing.assert_allclose(ln.get_ydata(), _eq3(q, 0.0, a, b, k, L) / k, atol=1e-12)
+    # the left panel stays a/b = 0.5
+    assert "a/b = 0.5" in saved_figures["fig2"].axes[0].get_title()
+    # fig3, panel (a): Delta(q) of eq. (4) for the given a; the given L0 added and thicker
+    ax = saved_figures["fig3"].axes[0]
+    curves = [ln for ln in ax.get_lines() if ln.get_label().startswith("$L^0$")]
+    Ls = [float(re.match(r"\$L\^0\$ = ([\d.]+)b", ln.get_label()).group(1)) for ln in curves]
+    assert Ls == [0.3, 0.7, 1.0, 1.2, 1.5]
+    for ln, L in zip(curves, Ls, strict=True):
+        q = np.radians(ln.get_xdata())
+        y = np.asarray(ln.get_ydata(), dtype=float)
+        keep = np.isfinite(y)  # solid where both rest lengths are positive
+        assert keep.sum() > 50
+        np.testing.assert_allclose(y[keep], _eq4(q[keep], a, b, L), atol=1e-12)
+        assert ln.get_linewidth() == (3.4 if L == L0 else 1.8)
+        assert ("(this arm)" in ln.get_label()) == (L == L0)
+    assert "a/b = 0.9" in saved_figures["fig3"]._suptitle.get_text()
+
+
+def test_fig4_draws_the_given_arm(monkeypatch, saved_figures, tmp_path):
+    drawn = []
+    real = plots.draw_manipulator
+
+    def spy(ax, arm, q, **kw):
+        drawn.append((arm, np.array(q, dtype=float)))
+        return real(ax, arm, q, **kw)
+
+    monkeypatch.setattr(plots, "draw_manipulator", spy)
+    arm = Manipulator(
+        segments=(
+            Segment.symmetric(a=1.0, b=1.0, k=1.0, L0=0.9),
+            Segment(a1=0.8, b1=1.2, a2=1.0, b2=0.9, k1=1.0, k2=2.0, L0=1.0),
+            Segment.symmetric(a=0.6, b=0.8, k=1.0, L0=0.7),
+            Segment.symmetric(a=0.9, b=1.0, k=1.0, L0=1.1),
+        )
+    )
+    (p,) = figures.make_figures(tmp_path, which=[4], arm=arm)
+    assert p.read_bytes()[:8] == PNG_SIGNATURE
+    assert [d[0] for d in drawn] == [arm, arm]
+    np.testing.assert_array_equal(drawn[0][1], np.zeros(4))
+    qb = drawn[1][1]
+    np.testing.assert_allclose(qb, np.linspace(0.45, 0.75, 4))
+    assert np.all(np.abs(qb) < arm.joint_limits)
+    fig = saved_figures["fig4"]
+    assert "Four-segment" in fig._suptitle.get_text()
+    # the listed control inputs hold the bent pose: eq. (4) by hand for the symmetric segments,
+    # zero torque with the listed rest lengths (3 decimals) for the general one
+    (box,) = [t for t in fig.axes[1].texts if "held unloaded" in t.get_text()]
+    rows = re.findall(r"= ([+-][\d.]+) b  \(\$L\^0\$∓Δ = ([\d.]+), ([\d.]+)\)", box.get_text())
+    assert len(rows) == 4
+    for (d, r1, r2), seg, q in zip(rows, arm.segments, qb, strict=True):
+        if seg.is_symmetric:
+            assert abs(float(d) - _eq4(q, seg.a1, seg.b1, seg.L0)) <= 5e-4
+        M = torque(seg, q, [float(r1), float(r2)])
+        assert abs(M) < 2e-3
+    # the table of unequal segments names every segment
+    (table,) = [t for t in fig.axes[0].texts if t.get_text().startswith("segment 1")]
+    assert table.get_text().count("segment ") == 4 and "a1 0.8" in table.get_text()
+
+
+def test_fig4_bent_pose_stays_inside_small_joint_limits():
+    arm = Manipulator.symmetric(3, a=3.0, b=1.0)  # q_lim = pi - 2 atan(3) = 0.6435
+    q = figures.fig4_bent_pose(arm)
+    lim = math.pi - 2 * math.atan(3.0)
+    np.testing.assert_allclose(q, [0.45, 0.7 * lim, 0.7 * lim])
+    np.testing.assert_array_equal(figures.fig4_bent_pose(figures.PAPER_ARM), figures.FIG4_BENT)
+
+
+def test_fig5_target_and_fig6_arc_scale_with_the_arm():
+    np.testing.assert_array_equal(figures.fig5_target(figures.PAPER_ARM), figures.FIG5_TARGET)
+    arm = Manipulator.symmetric(3, a=2.2, b=2.0, L0=1.4)  # the paper's arm, twice as large
+    np.testing.assert_allclose(figures.fig5_target(arm), [10.0, 4.0], rtol=1e-15)
+    _, xy = figures.fig6_path(arm, n_points=5)
+    np.testing.assert_allclose(np.hypot(xy[:, 0] - 2.0, xy[:, 1]), 2 * 4.3, rtol=1e-15)
+
+
+def test_fig6_text_variant_draws_the_given_arm(monkeypatch, saved_figures, tmp_path):
+    used = []
+    real = figures.control_input_maps
+
+    def spy(arm, targets, **kw):
+        used.append(arm)
+        return real(arm, targets, **kw)
+
+    monkeypatch.setattr(figures, "control_input_maps", spy)
+    arm = Manipulator.symmetric(3, a=1.0, b=1.0, k=1.0, L0=0.9)
+    figures.fig6(tmp_path / "given.png", params="text", arm=arm, grid=6)
+    title = saved_figures["give"]._suptitle.get_text()
+    assert "(given parameters)" in title and "a/b = 1, $L^0$/b = 0.9" in title
+    assert used and all(u is arm for u in used)
+    # the paper's shape at another scale is still the paper's figure, in units of b; the
+    # caption variant ignores the arm (what would be drawn is recorded, not drawn)
+    one = []
+    monkeypatch.setattr(figures, "_fig6_one", lambda path, arm, **kw: one.append((arm, kw)))
+    big = Manipulator.symmetric(3, a=2.2, b=2.0, k=3.0, L0=1.4)
+    figures.fig6(tmp_path / "big.png", params="text", arm=big)
+    figures.fig6(tmp_path / "cap.png", params="caption", arm=arm)
+    assert one[0] == (big, {"grid": 40, "note": " (paper's text)"})
+    caption = Manipulator.symmetric(3, a=1.0, b=1.0, k=1.0, L0=1.0)
+    assert one[1] == (caption, {"grid": 40, "note": " (paper's caption)"})
+    with pytest.raises(DualTriangleError):
+        figures.fig6(tmp_path / "four.png", arm=Manipulator.symmetric(4), grid=6)
+
+
+def test_fig5_with_an_unequal_arm(saved_figures, tmp_path):
+    arm = Manipulator(
+        segments=(
+            Segment(a1=1.1, b1=1.0, a2=1.0, b2=1.0, k1=1.0, k2=1.2, L0=0.7),
+            Segment.symmetric(a=1.0, b=1.0, k=1.0, L0=0.8),
+            Segment.symmetric(a=0.9, b=0.8, k=1.0, L0=0.7),
+        )
+    )
+    p = figures.fig5(tmp_path / "fig5.png", arm=arm)
+    assert p.read_bytes()[:8] == PNG_SIGNATURE
+    fig = saved_figures["fig5"]
+    assert "unequal segments" in fig._suptitle.get_text()
+    # the drawn target: joint 1 + (4, 2) b scaled by reach / 5 (= 4.6 / 5 here)
+    s = arm.reach / 5
+    marks = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert len(marks) == 3
+    for ln in marks:
+        np.testing.assert_allclose(
+            [ln.get_xdata()[0], ln.get_ydata()[0]], [1.0 + 4 * s, 2 * s], rtol=1e-14
+        )

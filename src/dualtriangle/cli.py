@@ -237,9 +237,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "figures",
-        parents=[common],
+        parents=[common, _arm_options(q0=False, objective=False, force=False)],
         help="write the paper's figures as PNG files",
-        description="Write the paper's figures (fig2_..., fig3_..., ...) as PNG files.",
+        description=(
+            "Write the paper's figures (fig2_..., fig3_..., ...) as PNG files, for the paper's "
+            "arm or the one given by --a --b --k --L0 --segments / --config: fig2-3 use its "
+            "(first) segment, fig4-6 draw the arm (fig5-6 need 3 segments and are skipped "
+            "otherwise), fig6_caption keeps the caption's a/b = 1, L0/b = 1."
+        ),
     )
     p.add_argument(
         "--out", default="figures", metavar="DIR", help="output folder (default figures)"
@@ -536,17 +541,8 @@ def _need_matplotlib(what: str) -> None:
     matplotlib.use("Agg")
 
 
-def _reject_unused(args, names: Sequence[str], command: str) -> None:
-    given = [f"--{n}" for n in names if getattr(args, n, None) is not None]
-    if given:
-        raise invalid(
-            f"{command} draws the paper's own parameter sets and takes no segment parameters "
-            f"or --config; got {', '.join(given)}"
-        )
-
-
 def _cmd_figures(args) -> _Report:
-    _reject_unused(args, ("a", "b", "k", "L0", "config"), "figures")
+    arm = _arm(args, _config(args))
     _need_matplotlib("figures")
     from .figures import FIGURE_NAMES, make_figures
 
@@ -562,15 +558,27 @@ def _cmd_figures(args) -> _Report:
                 )
             which.append(int(w) if w.isdigit() else w)
 
-    def progress(path):
-        print(f"figures: wrote {path}", file=sys.stderr, flush=True)
+    notes: list[str] = []
+
+    def progress(item):
+        # make_figures reports each file written (a Path) and each figure skipped or drawn
+        # with substituted parameters (a str)
+        if isinstance(item, str):
+            notes.append(item)
+            print(f"figures: {item}", file=sys.stderr, flush=True)
+        else:
+            print(f"figures: wrote {item}", file=sys.stderr, flush=True)
 
     try:
-        files = [str(f) for f in make_figures(Path(args.out), which=which, progress=progress)]
+        written = make_figures(Path(args.out), which=which, progress=progress, arm=arm)
     except OSError as exc:
         raise _cannot_write(exc.filename or args.out, exc) from None
-    payload = {"status": "ok", "files": files}
-    return _Report(payload, f"wrote {len(files)} files:\n" + "\n".join(f"  {f}" for f in files))
+    files = [str(f) for f in written]
+    payload = {"status": "ok", "files": files, "notes": notes}
+    text = f"wrote {len(files)} files:\n" + "\n".join(f"  {f}" for f in files)
+    if notes:
+        text += "\nnotes:\n" + "\n".join(f"  {n}" for n in notes)
+    return _Report(payload, text)
 
 
 # --------------------------------------------------------------------------------------
@@ -1097,7 +1105,7 @@ def _cmd_demo(args) -> _Report:
 
         print("demo: drawing figures ...", file=sys.stderr, flush=True)
         files.append(str(_demo_figure(arm, runs, out)))
-        files += [str(f) for f in make_figures(out)]
+        files += [str(f) for f in make_figures(out, arm=arm)]
     cases = []
     for name, (run, force) in runs.items():
         arr = run.arrays

@@ -1,22 +1,24 @@
-"""The paper's figures (Fig. 2-6) as PNG files: ``make_figures(out_dir)``.
+"""The paper's figures (Fig. 2-6) as PNG files: ``make_figures(out_dir, arm=...)``.
 
 Each figure has a data function (pure numpy, returns what is plotted, used by the tests) and
 a drawing function ``figN(path)`` that writes one PNG. Figures are drawn on
 ``matplotlib.figure.Figure`` objects directly, which needs no pyplot, no GUI backend and no
 global state (PNG output goes through Agg). Angles are radians in the code and are converted
-to degrees only on the axes.
+to degrees only on the axes. By default every figure shows the paper's arm
+(:data:`PAPER_ARM`); :func:`make_figures` says how a given arm changes each figure.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
 
 from . import kinematics
-from .errors import invalid
+from .errors import DualTriangleError, invalid
 from .manipulator import Manipulator
 from .segment import (
     Segment,
@@ -27,7 +29,9 @@ from .segment import (
 )
 
 __all__ = [
+    "CAPTION_ARM",
     "FIGURE_NAMES",
+    "PAPER_ARM",
     "PAPER_Q0",
     "control_input_maps",
     "control_law_curves",
@@ -35,7 +39,9 @@ __all__ = [
     "fig2",
     "fig3",
     "fig4",
+    "fig4_bent_pose",
     "fig5",
+    "fig5_target",
     "fig6",
     "fig6_path",
     "make_figures",
@@ -45,13 +51,19 @@ __all__ = [
 ]
 
 DPI = 130
+#: The paper's arm (Sec. III): three equal symmetric segments, a/b = 1.1, L0/b = 0.7, b = k = 1.
+PAPER_ARM = Manipulator.symmetric(3, a=1.1, b=1.0, k=1.0, L0=0.7)
+#: The printed caption of Fig. 6 gives other parameters than the text: a/b = 1.0, L0/b = 1.0.
+CAPTION_ARM = Manipulator.symmetric(3, a=1.0, b=1.0, k=1.0, L0=1.0)
 #: The paper's initial configuration for Fig. 5 and 6 (rad).
 PAPER_Q0 = (-0.1, 0.1, 0.1)
-#: Fig. 5 target: far enough from q0 that objectives (a) and (b) pick visibly different arms.
+#: Fig. 5 target for the paper's arm: far enough from q0 that objectives (a) and (b) pick
+#: visibly different arms (for another arm its offset from joint 1 is scaled by reach / 5b).
 FIG5_TARGET = (5.0, 2.0)
 #: Fig. 6 load: a downward end-point force of 0.05 k b (a small payload).
 FIG6_FORCE = (0.0, -0.05)
-#: Fig. 6 path: an arc of targets about joint 1, radius (b), polar angles from/to (deg).
+#: Fig. 6 path: an arc of targets about joint 1, radius (in units of reach / 5, i.e. b for the
+#: paper's arm), polar angles from/to (deg).
 FIG6_ARC = (4.3, -10.0, 105.0)
 
 _DEG = 180.0 / math.pi
@@ -75,6 +87,95 @@ def _segment_colors(n):
     from .plots import segment_color
 
     return [segment_color(i) for i in range(n)]
+
+
+def _check_arm(arm) -> Manipulator:
+    if arm is None:
+        return PAPER_ARM
+    if not isinstance(arm, Manipulator):
+        raise invalid(f"arm must be a Manipulator, got {arm!r}")
+    return arm
+
+
+def _check_three(arm: Manipulator, what: str) -> None:
+    if arm.n != 3:
+        raise invalid(
+            f"{what} needs a 3-segment arm (eq. 7 and the paper's q0 = {PAPER_Q0} rad), "
+            f"got {arm.n} segment{'s' if arm.n != 1 else ''}"
+        )
+
+
+def _curve_params(arm: Manipulator):
+    """a, b, k, L0 of the single-segment figures (2, 3): the arm's first segment if it is
+    symmetric, else the paper's, with a note saying so (empty when nothing is substituted)."""
+    s = arm.segments[0]
+    if s.is_symmetric:
+        return s.a1, s.b1, s.k1, s.L0, ""
+    p = PAPER_ARM.segments[0]
+    note = (
+        f"segment 1 is not symmetric (a1 = {s.a1:g}, a2 = {s.a2:g}, b1 = {s.b1:g}, "
+        f"b2 = {s.b2:g}, k1 = {s.k1:g}, k2 = {s.k2:g}): drawn for the paper's "
+        f"a/b = {p.a1 / p.b1:g}, L0/b = {p.L0 / p.b1:g}"
+    )
+    return p.a1, p.b1, p.k1, p.L0, note
+
+
+def _is_paper_shape(arm: Manipulator, ref: Manipulator) -> bool:
+    """Same figure as ``ref`` in units of b: 3 equal symmetric segments with ref's a/b, L0/b."""
+    if arm.n != 3 or not arm.is_uniform_symmetric:
+        return False
+    s, r = arm.segments[0], ref.segments[0]
+    return math.isclose(s.a1 / s.b1, r.a1 / r.b1, rel_tol=1e-12) and math.isclose(
+        s.L0 / s.b1, r.L0 / r.b1, rel_tol=1e-12
+    )
+
+
+def _arm_scale(arm: Manipulator) -> float:
+    """Length unit of the arm-sized layouts: reach / 5 (= b for the paper's 3-segment arm)."""
+    return arm.reach / 5.0
+
+
+def _bbox(arm: Manipulator, poses):
+    """(min xy, max xy) of every triangle corner of the arm over the given poses."""
+    C = np.concatenate(
+        [kinematics.triangle_corners(arm, np.asarray(q, dtype=float)).reshape(-1, 2) for q in poses]
+    )
+    return C.min(axis=0), C.max(axis=0)
+
+
+def _ceil_tenth(x: float, b: float) -> float:
+    """x rounded up to a multiple of b / 10 (axis limits at round numbers)."""
+    return math.ceil(x * 10.0 / b - 1e-9) * b / 10.0
+
+
+def _floor_tenth(x: float, b: float) -> float:
+    return math.floor(x * 10.0 / b + 1e-9) * b / 10.0
+
+
+def _arm_text(arm: Manipulator, *, L0: bool = True) -> str:
+    """Short description of the arm's parameters for figure titles."""
+    if arm.is_uniform_symmetric:
+        s = arm.segments[0]
+        return f"a/b = {s.a1 / s.b1:g}" + (f", $L^0$/b = {s.L0 / s.b1:g}" if L0 else "")
+    return "unequal segments"
+
+
+def _len_label(name: str, b: float) -> str:
+    """Axis label of a length axis: in units of b (b = 1) or of length (b given)."""
+    return f"{name} (b)" if b == 1.0 else f"{name} (length; b = {b:g})"
+
+
+def _segment_table(arm: Manipulator) -> str:
+    lines = []
+    for i, s in enumerate(arm.segments):
+        if s.is_symmetric:
+            lines.append(f"segment {i + 1}: a {s.a1:g}, b {s.b1:g}, k {s.k1:g}, $L^0$ {s.L0:g}")
+        else:
+            lines.append(
+                f"segment {i + 1}: a1 {s.a1:g}, b1 {s.b1:g}, a2 {s.a2:g}, b2 {s.b2:g}, "
+                f"k1 {s.k1:g}, k2 {s.k2:g}, $L^0$ {s.L0:g}"
+            )
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------------------
@@ -135,7 +236,7 @@ def _fig2_panel(ax, a, L0_values, *, b=1.0, k=1.0, legend_loc="upper right"):
     for j, c in enumerate(curves):
         col = cmap(0.9 * j / max(nc - 1, 1))
         kind = "monotonic" if c["monotonic"] else "non-monotonic, K(0) < 0"
-        if math.isclose(c["L0"], thr, rel_tol=0, abs_tol=1e-12):
+        if math.isclose(c["L0"], thr, rel_tol=0, abs_tol=1e-12 * b):
             kind = "threshold, K(0) = 0"
         ax.plot(
             c["q"] * _DEG,
@@ -143,7 +244,7 @@ def _fig2_panel(ax, a, L0_values, *, b=1.0, k=1.0, legend_loc="upper right"):
             color=col,
             lw=1.8,
             ls="-" if c["monotonic"] else "--",
-            label=f"$L^0$ = {c['L0']:g}b ({kind})",
+            label=f"$L^0$ = {c['L0'] / b:g}b ({kind})",
         )
         if "threshold" in kind:
             # K(0) = 0 exactly: a degenerate (triple) root; rounding splits it, so mark one point.
@@ -180,7 +281,7 @@ def _fig2_panel(ax, a, L0_values, *, b=1.0, k=1.0, legend_loc="upper right"):
     )
     ax.set_xlabel("joint angle q (deg)")
     ax.set_ylabel("spring torque M (k b$^2$)")
-    cond = f"eq. (2): monotonic iff $L^0$ > 2b(1-(a/b)$^2$) = {thr:.3g}b"
+    cond = f"eq. (2): monotonic iff $L^0$ > 2b(1-(a/b)$^2$) = {thr / b:.3g}b"
     if thr <= 0:
         cond += "\n(every $L^0$ > 0: all curves monotonic)"
     ax.set_title(f"a/b = {a / b:g}, $L_1^0 = L_2^0 = L^0$, |q| < {lim:.1f}°\n{cond}", fontsize=10)
@@ -269,25 +370,28 @@ def _fig2_branches(ax, a, L0_max, marked, *, b=1.0, k=1.0):
     ax.grid(alpha=0.3)
 
 
-def fig2(path, *, b: float = 1.0, k: float = 1.0) -> Path:
+def fig2(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, note: str = "") -> Path:
     """Fig. 2: torque-angle curves M(q) and equilibria for L1^0 = L2^0 = L0.
 
     Left: a/b = 0.5 (threshold 1.5b), where monotonic and two-mode curves both occur; right:
-    the paper's a/b = 1.1, where every L0 gives a monotonic curve. Bottom: the equilibria
-    against L0 (a pitchfork at the eq. 2 threshold for a/b = 0.5, none for a/b = 1.1).
+    the given ``a`` (default the paper's a/b = 1.1, where every L0 gives a monotonic curve).
+    Bottom: the equilibria against L0 (a pitchfork at the eq. 2 threshold whenever a/b < 1).
+    Both panels use the given ``b`` and ``k``; the L0 lists are in units of b. ``note`` is
+    appended to the title.
     """
     fig = _new_figure((13.0, 9.4))
     axs = fig.subplots(2, 2, height_ratios=[1.65, 1.0])
     left = [0.5 * b, 1.0 * b, 1.25 * b, 1.5 * b, 2.0 * b, 2.5 * b]
     right = [0.2 * b, 0.7 * b, 1.0 * b, 1.5 * b, 2.0 * b]
     _fig2_panel(axs[0, 0], 0.5 * b, left, b=b, k=k, legend_loc="lower left")
-    _fig2_panel(axs[0, 1], 1.1 * b, right, b=b, k=k, legend_loc="upper right")
+    _fig2_panel(axs[0, 1], a, right, b=b, k=k, legend_loc="upper right")
     _fig2_branches(axs[1, 0], 0.5 * b, 3.0 * b, left, b=b, k=k)
-    _fig2_branches(axs[1, 1], 1.1 * b, 3.0 * b, right, b=b, k=k)
+    _fig2_branches(axs[1, 1], a, 3.0 * b, right, b=b, k=k)
     for ax, tag in zip(axs.ravel(), "abcd", strict=True):
         ax.set_title(f"({tag}) " + ax.get_title(), fontsize=ax.title.get_fontsize())
     fig.suptitle(
         "Fig. 2  Torque-angle curves M(q) and static equilibria M(q) = 0 (unloaded, Δ = 0)"
+        + (f"\n({note})" if note else "")
     )
     return _save(fig, path)
 
@@ -337,12 +441,20 @@ def _masked(y, keep):
     return np.where(keep, y, np.nan)
 
 
-def fig3(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0) -> Path:
-    """Fig. 3: Delta(q), stiffness K and sensitivity dDelta/dq for several L0 (a/b = 1.1)."""
+def fig3(
+    path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7, note: str = ""
+) -> Path:
+    """Fig. 3: Delta(q), stiffness K and sensitivity dDelta/dq for several L0 (default a/b = 1.1).
+
+    The curves are for L0 = 0.3b, 0.7b, 1b, 1.5b and the given ``L0`` (added to the list if it
+    is not in it); the given L0's curve is drawn thicker. ``note`` is appended to the title.
+    """
     from matplotlib import colormaps
     from matplotlib.lines import Line2D
 
     L0s = [0.3 * b, 0.7 * b, 1.0 * b, 1.5 * b]
+    if not any(math.isclose(L0, x, rel_tol=1e-12) for x in L0s):
+        L0s = sorted([*L0s, L0])
     curves = control_law_curves(a, L0s, b=b, k=k)
     fig = _new_figure((14.0, 4.8))
     axs = fig.subplots(1, 3, sharex=True)
@@ -359,13 +471,17 @@ def fig3(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0) -> Path:
     for j, c in enumerate(curves):
         col = cmap(0.85 * j / max(len(curves) - 1, 1))
         x = c["q"] * _DEG
+        mine = math.isclose(c["L0"], L0, rel_tol=1e-12)
         for ax, (key, _, _) in zip(axs, keys, strict=True):
-            y = c[key] if key != "stiffness" else c[key] / (k * b * b)
-            lab = f"$L^0$ = {c['L0']:g}b" if key == "delta" else None
-            ax.plot(x, _masked(y, c["ok"]), color=col, lw=1.8, label=lab)
-            ax.plot(x, _masked(y, ~c["ok"]), color=col, lw=1.0, ls=":")
-        axs[0].axhline(c["L0"], color=col, lw=0.7, ls="--", alpha=0.6)
-        axs[0].axhline(-c["L0"], color=col, lw=0.7, ls="--", alpha=0.6)
+            # in the units of the axes: b for Delta and dDelta/dq, k b^2 for K
+            y = c[key] / (k * b * b) if key == "stiffness" else c[key] / b
+            lab = None
+            if key == "delta":
+                lab = f"$L^0$ = {c['L0'] / b:g}b" + (" (this arm)" if mine else "")
+            ax.plot(x, _masked(y, c["ok"]), color=col, lw=3.4 if mine else 1.8, label=lab)
+            ax.plot(x, _masked(y, ~c["ok"]), color=col, lw=1.6 if mine else 1.0, ls=":")
+        axs[0].axhline(c["L0"] / b, color=col, lw=0.7, ls="--", alpha=0.6)
+        axs[0].axhline(-c["L0"] / b, color=col, lw=0.7, ls="--", alpha=0.6)
     lim = curves[0]["joint_limit"] * _DEG
     for ax, (_, ylab, title) in zip(axs, keys, strict=True):
         for sgn in (-1, 1):
@@ -378,7 +494,7 @@ def fig3(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0) -> Path:
         ax.set_ylabel(ylab)
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
-    axs[0].set_ylim(-2.0 * b, 2.0 * b)
+    axs[0].set_ylim(-2.0, 2.0)
     handles, _ = axs[0].get_legend_handles_labels()
     handles += [
         Line2D([], [], color="k", ls=":", lw=1.0, label="a rest length $L^0 \\mp Δ$ ≤ 0"),
@@ -389,7 +505,7 @@ def fig3(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0) -> Path:
     fig.suptitle(
         f"Fig. 3  Control law of one symmetric segment, a/b = {a / b:g}, "
         "unloaded ($M_{ext}$ = 0): "
-        "$L_1^0 = L^0 - Δ$, $L_2^0 = L^0 + Δ$"
+        "$L_1^0 = L^0 - Δ$, $L_2^0 = L^0 + Δ$" + (f"\n({note})" if note else "")
     )
     return _save(fig, path)
 
@@ -401,50 +517,97 @@ def fig3(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0) -> Path:
 FIG4_BENT = (0.45, 0.6, 0.75)
 
 
-def fig4(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7) -> Path:
-    """Fig. 4: the three-segment manipulator, straight (q = 0) and in a bent pose, to scale."""
+_NUMBER_WORDS = {1: "One", 2: "Two", 3: "Three", 4: "Four", 5: "Five", 6: "Six"}
+
+
+def fig4_bent_pose(arm: Manipulator) -> np.ndarray:
+    """The bent pose of Fig. 4, shape (n,): :data:`FIG4_BENT` for 3 segments, else angles from
+    0.45 to 0.75 rad; each kept within 70 % of its joint limit."""
+    q = np.array(FIG4_BENT) if arm.n == 3 else np.linspace(0.45, 0.75, arm.n)
+    return np.minimum(q, 0.7 * arm.joint_limits)
+
+
+def fig4(
+    path,
+    *,
+    a: float = 1.1,
+    b: float = 1.0,
+    k: float = 1.0,
+    L0: float = 0.7,
+    arm: Manipulator | None = None,
+) -> Path:
+    """Fig. 4: the manipulator, straight (q = 0) and in a bent pose, to scale.
+
+    Draws ``arm`` if given (any number of segments, equal or not), else three equal symmetric
+    segments with ``a, b, k, L0``. The bent pose (:func:`fig4_bent_pose`) is held by the
+    unloaded control law of each segment, whose Delta and rest lengths are listed.
+    """
     from .plots import draw_manipulator, segment_color
 
-    arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+    if arm is None:
+        arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+    arm = _check_arm(arm)
+    s0 = arm.segments[0]
+    b = s0.b1  # the length unit of the axes
+    amax = max(max(s.a1, s.a2) for s in arm.segments)
+    qb = fig4_bent_pose(arm)
     fig = _new_figure((11.8, 5.3))
     axs = fig.subplots(1, 2, sharex=True, sharey=True)
-    poses = [("straight pose", arm.straight_pose()), ("bent pose", np.array(FIG4_BENT))]
+    poses = [("straight pose", arm.straight_pose()), ("bent pose", qb)]
     for ax, (title, q) in zip(axs, poses, strict=True):
         draw_manipulator(ax, arm, q)
         deg = ", ".join(f"{v * _DEG:.0f}°" for v in q)
-        p = kinematics.endpoint(arm, q)
+        p = kinematics.endpoint(arm, q) / b
         ax.set_title(f"{title}: q = ({deg}), end-point ({p[0]:.2f}, {p[1]:.2f}) b", fontsize=10)
-        ax.set_xlabel("x (b)")
+        ax.set_xlabel(_len_label("x", b))
         ax.grid(alpha=0.25)
-    axs[0].set_ylabel("y (b)")
+    axs[0].set_ylabel(_len_label("y", b))
     # name the parts once, on the straight pose
     P = kinematics.joint_positions(arm, arm.straight_pose())
     ends = kinematics.spring_attachment_points(arm, arm.straight_pose())
     ax = axs[0]
     ann = {"fontsize": 8, "arrowprops": {"arrowstyle": "->", "lw": 0.8}}
-    ax.annotate("fixed base\n(x = 0)", xy=(0.0, -a), xytext=(0.2, -a - 1.3), **ann)
-    for i in range(3):
-        ax.annotate(f"joint {i + 1}", xy=P[i], xytext=(P[i][0] - 0.3, -a - 0.9 - 0.0 * i), **ann)
+    a1 = s0.a1
+    ax.annotate("fixed base\n(x = 0)", xy=(0.0, -a1), xytext=(0.2 * b, -amax - 1.3 * b), **ann)
+    for i in range(arm.n):
+        ax.annotate(f"joint {i + 1}", xy=P[i], xytext=(P[i][0] - 0.3 * b, -amax - 0.9 * b), **ann)
         mid1 = ends[i, 0].mean(axis=0)
         ax.annotate(
             f"springs of segment {i + 1}",
             xy=mid1,
-            xytext=(mid1[0] - 0.6, a + 0.9 + 0.45 * (i % 2)),
+            xytext=(mid1[0] - 0.6 * b, amax + 0.9 * b + 0.45 * b * (i % 2)),
             color=segment_color(i),
             **ann,
         )
     pe = kinematics.endpoint(arm, arm.straight_pose())
-    ax.annotate("end-point", xy=pe, xytext=(pe[0] - 0.4, -a - 1.3), **ann)
+    ax.annotate("end-point", xy=pe, xytext=(pe[0] - 0.4 * b, -amax - 1.3 * b), **ann)
+    # room for the labels below and above the straight arm, and for the bent arm
+    _, top = _bbox(arm, [qb])
+    y1 = max(amax + 1.8 * b, _ceil_tenth(top[1] + 0.4 * b, b))
     for ax in axs:
-        ax.set_xlim(-0.6 * b, 6.6 * b)
-        ax.set_ylim(-a - 1.7 * b, 4.3 * b)
+        ax.set_xlim(-0.6 * b, arm.base_offset + arm.reach + 0.6 * b)
+        ax.set_ylim(-amax - 1.7 * b, y1)
+    if not arm.is_uniform_symmetric:
+        axs[0].text(
+            0.98,
+            0.97,
+            _segment_table(arm),
+            transform=axs[0].transAxes,
+            ha="right",
+            va="top",
+            fontsize=7,
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.6"},
+        )
     # the bent pose is held (unloaded) by the control law of eq. (4), one Delta per segment
-    qb = np.array(FIG4_BENT)
-    d = [float(control_law(s, qi).delta) for s, qi in zip(arm.segments, qb, strict=True)]
-    txt = "held unloaded by eq. (4):\n" + "\n".join(
-        f"Δ$_{i + 1}$ = {di:+.3f} b  ($L^0$∓Δ = {L0 - di:.3f}, {L0 + di:.3f})"
-        for i, di in enumerate(d)
-    )
+    lines = []
+    for i, (s, qi) in enumerate(zip(arm.segments, qb, strict=True)):
+        r = control_law(s, qi)
+        if bool(r.success):
+            d, (r1, r2) = float(r.delta), np.asarray(r.rest_lengths, dtype=float)
+            lines.append(f"Δ$_{i + 1}$ = {d / b:+.3f} b  ($L^0$∓Δ = {r1 / b:.3f}, {r2 / b:.3f})")
+        else:
+            lines.append(f"Δ$_{i + 1}$: none ({r.status})")
+    txt = "held unloaded by eq. (4):\n" + "\n".join(lines)
     axs[1].text(
         0.98,
         0.03,
@@ -455,8 +618,9 @@ def fig4(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.
         fontsize=8,
         bbox={"boxstyle": "round", "fc": "white", "ec": "0.6"},
     )
+    what = _NUMBER_WORDS.get(arm.n, str(arm.n))
     fig.suptitle(
-        f"Fig. 4  Three-segment dual-triangle manipulator (a/b = {a / b:g}, $L^0$/b = {L0 / b:g}), "
+        f"Fig. 4  {what}-segment dual-triangle manipulator ({_arm_text(arm)}), "
         "to scale; springs coloured by segment"
     )
     return _save(fig, path)
@@ -505,6 +669,13 @@ def _optimum(arm, target, q0, objective):
     )
 
 
+def fig5_target(arm: Manipulator) -> np.ndarray:
+    """Target of Fig. 5, shape (2,): :data:`FIG5_TARGET` for the paper's arm; for another arm
+    its offset from joint 1 scaled by reach / 5 (the same place relative to the arm)."""
+    j1 = np.array([arm.base_offset, 0.0])
+    return j1 + (np.array(FIG5_TARGET) - np.array([1.0, 0.0])) * _arm_scale(arm)
+
+
 def fig5(
     path,
     *,
@@ -512,14 +683,24 @@ def fig5(
     b: float = 1.0,
     k: float = 1.0,
     L0: float = 0.7,
-    target=FIG5_TARGET,
+    target=None,
     q0=PAPER_Q0,
+    arm: Manipulator | None = None,
 ) -> Path:
-    """Fig. 5: objectives (a) and (b) versus q1, both IK branches, optima; arms drawn."""
+    """Fig. 5: objectives (a) and (b) versus q1, both IK branches, optima; arms drawn.
+
+    Draws ``arm`` if given (3 segments, equal or not), else three equal symmetric segments
+    with ``a, b, k, L0``. ``target`` defaults to :func:`fig5_target`.
+    """
     from .plots import draw_manipulator
 
-    arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
-    target = np.asarray(target, dtype=float)
+    if arm is None:
+        arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+    arm = _check_arm(arm)
+    _check_three(arm, "fig5")
+    b = arm.segments[0].b1  # the length unit of the axes
+    amax = max(max(s.a1, s.a2) for s in arm.segments)
+    target = fig5_target(arm) if target is None else np.asarray(target, dtype=float)
     q0 = np.asarray(q0, dtype=float)
     data = redundancy_curves(arm, target, q0)
     fig = _new_figure((14.0, 9.6))
@@ -583,14 +764,33 @@ def fig5(
             f"({key}) minimise {what}; infeasible $q_1$ (unreachable / joint limits) left out",
             fontsize=10,
         )
-        ax.legend(fontsize=8, loc="lower right")
         ax.grid(alpha=0.3)
-        top = max(float(np.nanmax(data[br][field])) for br in (1, -1))
-        ax.set_ylim(0.0, top * _DEG * 1.08)
+        feasible = [data[br][field][data[br]["ok"]] for br in (1, -1)]
+        if any(f.size for f in feasible):
+            ax.legend(fontsize=8, loc="lower right")
+            top = max(float(f.max()) for f in feasible if f.size)
+            ax.set_ylim(0.0, top * _DEG * 1.08)
+        else:
+            ax.text(
+                0.5,
+                0.5,
+                "no feasible $q_1$: the target is out of reach of this arm",
+                transform=ax.transAxes,
+                ha="center",
+                fontsize=10,
+            )
     panels = [("c0", "initial configuration $q^0$", q0, "0.82")]
     for key, _, _, _, col in objs:
         if bool(opts[key].success):
             panels.append((f"c{len(panels)}", f"optimum ({key})", np.asarray(opts[key].q), col))
+    # panel limits: the paper's (-0.5b, 6.4b) x (-a - 0.5b, 3.3b), widened to the drawn arms
+    lo, hi = _bbox(arm, [q for _, _, q, _ in panels])
+    lo, hi = np.minimum(lo, target), np.maximum(hi, target)
+    xlim = (-0.5 * b, arm.base_offset + arm.reach + 0.4 * b)
+    ylim = (
+        min(-amax - 0.5 * b, _floor_tenth(lo[1] - 0.2 * b, b)),
+        _ceil_tenth(hi[1] + 0.6 * b, b),
+    )
     for name, title, q, col in panels:
         ax = mosaic[name]
         if name != "c0":
@@ -613,11 +813,11 @@ def fig5(
         deg = ", ".join(f"{v * _DEG:.1f}" for v in q)
         tag = "cde"[int(name[1])]
         ax.set_title(f"({tag}) {title}:\nq = ({deg})°", fontsize=9.5)
-        ax.set_xlabel("x (b)")
+        ax.set_xlabel(_len_label("x", b))
         ax.grid(alpha=0.25)
-        ax.set_xlim(-0.5 * b, 6.4 * b)
-        ax.set_ylim(-a - 0.5 * b, 3.3 * b)
-    mosaic["c0"].set_ylabel("y (b)")
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+    mosaic["c0"].set_ylabel(_len_label("y", b))
     mosaic["c0"].text(
         0.02,
         0.97,
@@ -629,8 +829,8 @@ def fig5(
     deg0 = ", ".join(f"{v:g}" for v in q0)
     fig.suptitle(
         "Fig. 5  Redundancy resolution along the solution set of eq. (6)-(7): "
-        f"target ({target[0]:g}, {target[1]:g}) b, "
-        f"$q^0$ = ({deg0}) rad, a/b = {a / b:g}"
+        f"target ({target[0] / b:.3g}, {target[1] / b:.3g}) b, "
+        f"$q^0$ = ({deg0}) rad, {_arm_text(arm, L0=False)}"
     )
     return _save(fig, path)
 
@@ -688,7 +888,8 @@ def reachable_box(arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.
 
 
 def fig6_path(arm: Manipulator, n_points: int = 61):
-    """Targets of the Fig. 6 path: an arc about joint 1 (:data:`FIG6_ARC`).
+    """Targets of the Fig. 6 path: an arc about joint 1 (:data:`FIG6_ARC`; the radius is in
+    units of reach / 5, i.e. 4.3 b for the paper's arm).
 
     Returns
     -------
@@ -698,8 +899,8 @@ def fig6_path(arm: Manipulator, n_points: int = 61):
     """
     R, t0, t1 = FIG6_ARC
     th = np.radians(np.linspace(t0, t1, n_points))
-    b = arm.segments[0].b1
-    xy = np.stack([arm.base_offset + R * b * np.cos(th), R * b * np.sin(th)], axis=-1)
+    r = R * _arm_scale(arm)
+    xy = np.stack([arm.base_offset + r * np.cos(th), r * np.sin(th)], axis=-1)
     return th, xy
 
 
@@ -712,27 +913,27 @@ _FAIL_CODES = (
 )
 
 
-def _fig6_one(path, a, L0, *, b=1.0, k=1.0, grid=40, note=""):
+def _fig6_one(path, arm: Manipulator, *, grid=40, note=""):
     from matplotlib import colormaps
     from matplotlib.colors import BoundaryNorm, ListedColormap, TwoSlopeNorm
     from matplotlib.patches import Patch
 
     from .plots import draw_manipulator
 
-    arm = Manipulator.symmetric(3, a=a * b, b=b, k=k, L0=L0 * b)
+    b, k = arm.segments[0].b1, arm.segments[0].k1  # units of length and of force (k b)
     (x0, x1), (y0, y1) = reachable_box(arm)
     X, Y = np.meshgrid(np.linspace(x0, x1, grid), np.linspace(y0, y1, grid))
     T = np.stack([X.ravel(), Y.ravel()], axis=-1)
     force = np.array(FIG6_FORCE) * k * b
     cases = [
         ("unloaded, F = 0", np.zeros(2)),
-        (f"loaded, F = ({force[0]:g}, {force[1]:g}) k b", force),
+        (f"loaded, F = ({FIG6_FORCE[0]:g}, {FIG6_FORCE[1]:g}) k b", force),
     ]
     theta, path_xy = fig6_path(arm)
     maps = [control_input_maps(arm, T, force=F) for _, F in cases]
     paths = [control_input_maps(arm, path_xy, force=F) for _, F in cases]
-    vals = [np.abs(m["delta"][m["success"]]) for m in maps + paths]
-    vmax = max([float(v.max()) for v in vals if v.size] + [1e-3 * b])
+    vals = [np.abs(m["delta"][m["success"]]) / b for m in maps + paths]  # Delta in units of b
+    vmax = max([float(v.max()) for v in vals if v.size] + [1e-3])
     norm = TwoSlopeNorm(vmin=-vmax, vcenter=0.0, vmax=vmax)
     cmap = colormaps["RdBu_r"]
     fail_cmap = ListedColormap([c for _, c, _ in _FAIL_CODES])
@@ -762,7 +963,12 @@ def _fig6_one(path, a, L0, *, b=1.0, k=1.0, grid=40, note=""):
                 X, Y, fail.reshape(X.shape), cmap=fail_cmap, norm=fail_norm, shading="nearest"
             )
             im = ax.pcolormesh(
-                X, Y, m["delta"][:, i].reshape(X.shape), cmap=cmap, norm=norm, shading="nearest"
+                X,
+                Y,
+                m["delta"][:, i].reshape(X.shape) / b,
+                cmap=cmap,
+                norm=norm,
+                shading="nearest",
             )
             ax.plot(path_xy[:, 0], path_xy[:, 1], color="k", lw=1.2, ls="--")
             ax.plot(*p_q0, marker="o", color="k", ms=4, ls="none")
@@ -770,9 +976,9 @@ def _fig6_one(path, a, L0, *, b=1.0, k=1.0, grid=40, note=""):
             ax.set_xlim(x0, x1)
             ax.set_ylim(y0, y1)
             ax.set_title(f"$Δ_{i + 1}$ ({cname})", fontsize=10, color=cols[i])
-            ax.set_xlabel("target x (b)")
+            ax.set_xlabel(_len_label("target x", b))
             if i == 0:
-                ax.set_ylabel("target y (b)")
+                ax.set_ylabel(_len_label("target y", b))
         fig.colorbar(im, ax=axs[r, : arm.n], label="control input Δ (b)", shrink=0.85, pad=0.01)
     handles = [
         Patch(fc=c, ec="0.5", label=lab) for code, c, lab in _FAIL_CODES if code in seen_codes
@@ -790,12 +996,14 @@ def _fig6_one(path, a, L0, *, b=1.0, k=1.0, grid=40, note=""):
     for (cname, _), pth, ls in zip(cases, paths, ("-", "--"), strict=True):
         for i in range(arm.n):
             lab = f"$Δ_{i + 1}$, {cname.split(',')[0]}"
-            ax.plot(np.degrees(theta), pth["delta"][:, i], color=cols[i], ls=ls, lw=1.8, label=lab)
+            y = pth["delta"][:, i] / b
+            ax.plot(np.degrees(theta), y, color=cols[i], ls=ls, lw=1.8, label=lab)
     ax.axhline(0.0, color="0.6", lw=0.8)
-    for sgn in (-1, 1):
-        ax.axhline(sgn * L0 * b, color="0.4", lw=0.8, ls=":")
-    R, _, _ = FIG6_ARC
-    ax.set_xlabel(f"target's polar angle about joint 1 (deg), arc radius {R:g} b")
+    for L0 in sorted({s.L0 for s in arm.segments}):
+        for sgn in (-1, 1):
+            ax.axhline(sgn * L0 / b, color="0.4", lw=0.8, ls=":")
+    R = FIG6_ARC[0] * _arm_scale(arm) / b
+    ax.set_xlabel(f"target's polar angle about joint 1 (deg), arc radius {R:.3g} b")
     ax.set_ylabel("control input Δ (b)")
     ax.yaxis.set_label_position("right")
     ax.yaxis.tick_right()
@@ -823,32 +1031,37 @@ def _fig6_one(path, a, L0, *, b=1.0, k=1.0, grid=40, note=""):
     ax.plot(path_xy[:, 0], path_xy[:, 1], color="k", lw=1.2, ls="--")
     ax.set_aspect("equal")
     ax.set_title("unloaded arm at three path points", fontsize=10)
-    ax.set_xlabel("x (b)")
-    ax.set_ylabel("y (b)")
+    ax.set_xlabel(_len_label("x", b))
+    ax.set_ylabel(_len_label("y", b))
     ax.yaxis.set_label_position("right")
     ax.yaxis.tick_right()
     ax.legend(fontsize=7.5, loc="lower left")
     ax.grid(alpha=0.25)
     fig.suptitle(
         f"Fig. 6  Control inputs $Δ_1, Δ_2, Δ_3$ against the desired end-point{note}: "
-        f"a/b = {a:g}, $L^0$/b = {L0:g}, "
+        f"{_arm_text(arm)}, "
         f"$q^0$ = (-0.1, 0.1, 0.1) rad (dot: its end-point), min-norm redundancy resolution, "
         f"{grid}×{grid} targets"
     )
     return _save(fig, path)
 
 
-def fig6(path, *, params: str = "text", grid: int = 40) -> Path:
+def fig6(path, *, params: str = "text", grid: int = 40, arm: Manipulator | None = None) -> Path:
     """Fig. 6: Delta_1..3 over the reachable (x, y) and along a path, unloaded and loaded.
 
-    ``params="text"``: the paper's text parameters a/b = 1.1, L0/b = 0.7; ``"caption"``: the
-    printed caption's a/b = 1.0, L0/b = 1.0 (the paper disagrees with itself; both are drawn).
-    ``grid`` targets per axis of the maps (grid x grid solves per load case).
+    ``params="text"``: ``arm`` (3 segments; default the paper's text parameters a/b = 1.1,
+    L0/b = 0.7; the title says "given parameters" for an arm of another shape);
+    ``"caption"``: the printed caption's a/b = 1.0, L0/b = 1.0 (the paper disagrees with
+    itself; both are drawn), whatever ``arm`` is. ``grid`` targets per axis of the maps
+    (grid x grid solves per load case).
     """
     if params == "text":
-        return _fig6_one(path, 1.1, 0.7, grid=grid, note=" (paper's text)")
+        arm = _check_arm(arm)
+        _check_three(arm, "fig6")
+        note = " (paper's text)" if _is_paper_shape(arm, PAPER_ARM) else " (given parameters)"
+        return _fig6_one(path, arm, grid=grid, note=note)
     if params == "caption":
-        return _fig6_one(path, 1.0, 1.0, grid=grid, note=" (paper's caption)")
+        return _fig6_one(path, CAPTION_ARM, grid=grid, note=" (paper's caption)")
     raise invalid(f"params must be 'text' or 'caption', got {params!r}")
 
 
@@ -856,22 +1069,17 @@ def fig6(path, *, params: str = "text", grid: int = 40) -> Path:
 # All figures
 
 
-def _fig6_text(path):
-    return fig6(path, params="text")
-
-
-def _fig6_caption(path):
-    return fig6(path, params="caption")
-
-
-_FIGURES: dict[str, tuple[str, Callable[[Path], Path]]] = {
-    "fig2": ("fig2_torque_angle.png", fig2),
-    "fig3": ("fig3_control_law.png", fig3),
-    "fig4": ("fig4_manipulator.png", fig4),
-    "fig5": ("fig5_redundancy.png", fig5),
-    "fig6": ("fig6_control_inputs.png", _fig6_text),
-    "fig6_caption": ("fig6_control_inputs_caption_params.png", _fig6_caption),
+#: File name of each figure, in figure order.
+_FIGURES: dict[str, str] = {
+    "fig2": "fig2_torque_angle.png",
+    "fig3": "fig3_control_law.png",
+    "fig4": "fig4_manipulator.png",
+    "fig5": "fig5_redundancy.png",
+    "fig6": "fig6_control_inputs.png",
+    "fig6_caption": "fig6_control_inputs_caption_params.png",
 }
+#: Figures that draw the given arm with the paper's 3-segment q0 (and eq. 7): n = 3 only.
+_NEED_THREE = ("fig5", "fig6")
 #: Names accepted by ``make_figures(which=...)``.
 FIGURE_NAMES = tuple(_FIGURES)
 
@@ -894,10 +1102,49 @@ def _select(which) -> list[str]:
     return [n for n in _FIGURES if n in names]
 
 
+def _drawer(name: str, arm: Manipulator) -> tuple[Callable[[Path], Path], str]:
+    """The drawing call of one figure for ``arm``, and a note on what it substitutes."""
+    if name in ("fig2", "fig3"):
+        a, b, k, L0, note = _curve_params(arm)
+        if name == "fig2":
+            return (lambda p: fig2(p, a=a, b=b, k=k, note=note)), note
+        return (lambda p: fig3(p, a=a, b=b, k=k, L0=L0, note=note)), note
+    if name == "fig4":
+        return (lambda p: fig4(p, arm=arm)), ""
+    if name == "fig5":
+        return (lambda p: fig5(p, arm=arm, q0=PAPER_Q0)), ""
+    if name == "fig6":
+        return (lambda p: fig6(p, params="text", arm=arm)), ""
+    return (lambda p: fig6(p, params="caption")), ""
+
+
 def make_figures(
-    out_dir, *, which=None, progress: Callable[[Path], object] | None = None
+    out_dir,
+    *,
+    which=None,
+    progress: Callable[[Path | str], object] | None = None,
+    arm: Manipulator | None = None,
 ) -> list[Path]:
     """Write the paper's figures as PNG files into ``out_dir`` (created if missing).
+
+    What the arm changes (default: :data:`PAPER_ARM`, which gives the paper's figures):
+
+    - fig2 (torque-angle curves): the left panel stays a/b = 0.5 (where two-mode curves
+      occur); the right panel uses the arm's a/b (paper: 1.1). Both use its b and k, and the
+      L0 lists are in units of b.
+    - fig3 (control law): the arm's a, b, k; the curves for L0 = 0.3b, 0.7b, 1b, 1.5b and the
+      arm's L0 (added if missing), the arm's drawn thicker.
+    - fig2 and fig3 take these from segment 1; if segment 1 is not symmetric they are drawn
+      for the paper's a/b = 1.1, L0/b = 0.7 and say so in the title (and in a note).
+    - fig4: the arm itself (any n, equal segments or not), straight and bent.
+    - fig5 (redundancy resolution from the paper's q0 = (-0.1, 0.1, 0.1)) and fig6 (control
+      inputs over the workspace, the paper's text variant): the arm itself; they need
+      n = 3. The target of fig5 and the arc of fig6 are scaled with the arm's reach / 5.
+      fig6's title says "given parameters" when the arm's a/b or L0/b differ from the paper's.
+    - fig6_caption: always the printed caption's a/b = 1.0, L0/b = 1.0 (not the arm's).
+
+    For an arm with n != 3, fig5 and fig6 are skipped with a note when ``which`` is None, and
+    asking for them in ``which`` is an error.
 
     Parameters
     ----------
@@ -906,7 +1153,11 @@ def make_figures(
         Names from :data:`FIGURE_NAMES` (``"fig2"`` ... ``"fig6"``, ``"fig6_caption"``) or figure
         numbers (``6`` selects both Fig. 6 files). Default: all.
     progress : callable, optional
-        Called with the path of each file right after it is written.
+        Called with the path (a :class:`~pathlib.Path`) of each file right after it is
+        written, and with a message (a ``str``) for each figure skipped or drawn with
+        substituted parameters. Without it, those messages go to stderr.
+    arm : Manipulator, optional
+        The arm to draw (default :data:`PAPER_ARM`).
 
     Returns
     -------
@@ -916,15 +1167,42 @@ def make_figures(
     Raises
     ------
     DualTriangleError
-        ``invalid_parameters`` for an unknown figure name.
+        ``invalid_parameters`` for an unknown figure name, an ``arm`` that is not a
+        :class:`~dualtriangle.manipulator.Manipulator`, or fig5 / fig6 asked for explicitly
+        with an arm of n != 3. Raised before any file is written.
     """
+    arm = _check_arm(arm)
     names = _select(which)
+
+    def tell(message: str) -> None:
+        if progress is not None:
+            progress(message)
+        else:
+            print(f"figures: {message}", file=sys.stderr, flush=True)
+
+    if arm.n != 3:
+        need = [n for n in names if n in _NEED_THREE]
+        if need and which is not None:
+            raise DualTriangleError(
+                "invalid_parameters",
+                f"{' and '.join(need)} need{'s' if len(need) == 1 else ''} a 3-segment arm "
+                f"(eq. 7 and the paper's q0 = {PAPER_Q0} rad), but the arm has {arm.n} "
+                f"segment{'s' if arm.n != 1 else ''}; leave {' and '.join(need)} out of "
+                "which (--only)",
+            )
+    jobs = []
+    for name in names:
+        if arm.n != 3 and name in _NEED_THREE:
+            tell(f"{name} skipped: it needs a 3-segment arm, the arm has {arm.n} segments")
+            continue
+        jobs.append((name, *_drawer(name, arm)))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    for name in names:
-        fname, fn = _FIGURES[name]
-        written.append(fn(out / fname))
+    for name, draw, note in jobs:
+        if note:
+            tell(f"{name}: {note}")
+        written.append(draw(out / _FIGURES[name]))
         if progress is not None:
             progress(written[-1])
     return written
