@@ -9,8 +9,11 @@ with numpy. Eq. (16) is checked against ``numpy.linalg.pinv`` / ``lstsq`` and th
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from dualtriangle import DualTriangleError, Manipulator
 from dualtriangle import kinematics as kin
@@ -31,19 +34,44 @@ def objective(name, q, q0):
     return (dq**2).sum(-1)
 
 
-def brute_force(target, q0, name, samples=200_000):
-    """Best admissible value over a dense scan of q1, both branches (eq. 7)."""
-    q1 = np.linspace(-LIM[0], LIM[0], samples + 2)[1:-1]
-    best, qbest = np.inf, None
+def dense_scan(arm, target, q0, name, samples=200_000):
+    """Dense scan of q1 with the closed form eq. (7), both branches.
+
+    Returns, per branch (+1, -1), the samples ``q1`` (samples,), ``q`` (samples, 3), whether
+    each is admissible, and the objective (inf where not admissible).
+    """
+    lim = arm.joint_limits
+    q1 = np.linspace(-lim[0], lim[0], samples + 2)[1:-1]
+    out = []
     for branch in (1, -1):
-        q, res = kin.ik_given_q1(ARM, np.broadcast_to(target, (samples, 2)), q1, branch)
-        ok = (res == 0.0) & np.all(np.abs(q) < LIM, axis=1)
-        if np.any(ok):
-            f = objective(name, q[ok], q0)
-            i = int(np.argmin(f))
-            if f[i] < best:
-                best, qbest = float(f[i]), q[ok][i]
+        q, res = kin.ik_given_q1(arm, np.broadcast_to(target, (samples, 2)), q1, branch)
+        ok = (res == 0.0) & np.all(np.abs(q) < lim, axis=1)
+        out.append((q1, q, ok, np.where(ok, objective(name, q, q0), np.inf)))
+    return out
+
+
+def brute_force(target, q0, name, samples=200_000, arm=ARM):
+    """Best admissible value over a dense scan of q1, both branches (eq. 7)."""
+    best, qbest = np.inf, None
+    for _, q, ok, f in dense_scan(arm, target, q0, name, samples):
+        i = int(np.argmin(f))
+        if ok[i] and f[i] < best:
+            best, qbest = float(f[i]), q[i]
     return best, qbest
+
+
+def limit_point(arm, target, q1a, q1b, branch, joint):
+    """The point of the solution curve where ``|q_joint| = q_lim``, with q1 between q1a, q1b.
+
+    Brent's method on the closed form eq. (7) (independent of the solver under test).
+    """
+    lim = arm.joint_limits[joint]
+
+    def g(q1):
+        return abs(kin.ik_given_q1(arm, target, q1, branch)[0][joint]) - lim
+
+    q1 = brentq(g, q1a, q1b, xtol=1e-15, rtol=8.9e-16)
+    return kin.ik_given_q1(arm, target, q1, branch)[0]
 
 
 def assert_solution(res, target, name, q0):
@@ -148,6 +176,147 @@ def test_optimum_independent_of_grid_random_batch():
         ok = ref.success
         assert ok.sum() > 100
         np.testing.assert_allclose(res.objective_value[ok], ref.objective_value[ok], atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------
+# regressions: two roots of one candidate function inside one grid cell
+
+WIDE = Manipulator.symmetric(a=0.5)  # a/b = 0.5: joint limits 2.2143 rad (127 degrees)
+Q0_WIDE = np.array([-0.13, -0.69, -0.6])
+# Targets reachable only with q2 near its limit: along the solution curve q2 has a minimum just
+# below -q_lim, so the admissible set is two windows of 0.013-0.015 rad in q1 (one per
+# branch), each bounded by two roots of |q2| - q_lim inside one grid cell. The solver used to
+# drop a cell with q2 beyond its limit at both ends: at the first target it reported
+# joint_limits (default grid), at the second it found only the worse window (sum-abs 6.85
+# instead of 3.86). Found by an independent dense scan.
+WINDOWS = [(1.688, 0.386), (1.74554, -0.25792)]
+
+
+@pytest.mark.parametrize("target", WINDOWS)
+@pytest.mark.parametrize("name", EXACT)
+def test_admissible_window_inside_one_grid_cell(target, name):
+    target = np.array(target)
+    lim = WIDE.joint_limits
+    scan = dense_scan(WIDE, target, Q0_WIDE, name)
+    for _, _, ok, _ in scan:  # one narrow window per branch
+        assert 0 < ok.sum() < 2000 and np.count_nonzero(np.diff(ok.astype(int))) == 2
+    b = int(np.argmin([f.min() for *_, f in scan]))
+    q1s, _, oks, fs = scan[b]
+    i = int(np.argmin(fs))
+    for G in (16, 64, 1000):
+        res = rd.ik(WIDE, target, Q0_WIDE, name, grid_points=G)
+        assert res.status == "ok", (G, res.message)
+        assert np.all(np.abs(res.q) < lim)
+        assert np.hypot(*(kin.endpoint(WIDE, res.q) - target)) <= 1e-12
+        assert res.objective_value == pytest.approx(objective(name, res.q, Q0_WIDE), abs=1e-15)
+        assert res.objective_value <= fs[i] + 1e-12
+        assert fs[i] - res.objective_value < 1e-3
+        assert res.branch == (1, -1)[b]
+        # where the scan's best sample borders the limit, the optimum is the limit point itself
+        for j in (i - 1, i + 1):
+            if not oks[j]:
+                f_lim = objective(
+                    name, limit_point(WIDE, target, q1s[i], q1s[j], (1, -1)[b], 1), Q0_WIDE
+                )
+                assert 0 < lim[1] - abs(res.q[1]) <= 1e-12
+                assert abs(res.objective_value - f_lim) <= 1e-12 * (1 + f_lim)
+
+
+def test_status_agrees_with_dense_scan_at_the_edge_of_the_workspace():
+    # WIDE reaches targets 0.7885-0.7925 b from joint 1 only in narrow windows with q2 near its
+    # limit (none below 0.787 b): wherever the scan finds admissible points the target is ok
+    # (the former solver said joint_limits for one of these 40 targets with 16 grid points),
+    # and every ok answer is admissible and on the target
+    rng = np.random.default_rng(17)
+    n = 40
+    r, th = rng.uniform(0.7885, 0.7925, n), rng.uniform(-np.pi, np.pi, n)
+    T = np.c_[1.0 + r * np.cos(th), r * np.sin(th)]
+    lim = WIDE.joint_limits
+    admissible = np.array(
+        [
+            any(ok.any() for _, _, ok, _ in dense_scan(WIDE, t, Q0_WIDE, "sum-abs", 40_000))
+            for t in T
+        ]
+    )
+    assert 0 < admissible.sum() < n
+    for name in EXACT:
+        for G in (16, None):
+            res = rd.ik(WIDE, T, Q0_WIDE, name, grid_points=G)
+            assert set(res.status) <= {"ok", "joint_limits"}
+            assert np.all(res.status[admissible] == "ok")
+            ok = res.success
+            assert np.all(np.abs(res.q[ok]) < lim)
+            assert np.max(np.linalg.norm(kin.endpoint(WIDE, res.q[ok]) - T[ok], axis=1)) <= 1e-12
+            assert np.all(np.isnan(res.q[~ok]))
+
+
+def test_limit_optimum_at_a_grazing_angle_has_the_limit_value():
+    # sum-abs puts q2 on its limit where the curve is nearly tangent to q2 = q_lim (q2 close
+    # to an extremum), so each rad inside the limit costs ~50 in sum |dq|: with the former
+    # margin of 1e-13 rad the value was 4.9e-12 above the limit value (relative), beyond the
+    # accuracy asked for
+    target, q0 = np.array([4.082, -2.486]), np.array([-0.32, 1.04, -0.73])
+    res = rd.ik(ARM, target, q0, "sum-abs")
+    assert res.status == "ok" and res.branch == -1
+    q1s, _, oks, fs = dense_scan(ARM, target, q0, "sum-abs")[1]
+    i = int(np.argmin(fs))
+    j = i - 1 if not oks[i - 1] else i + 1
+    assert not oks[j]  # the scan's best sample borders the limit
+    f_lim = objective("sum-abs", limit_point(ARM, target, q1s[i], q1s[j], -1, 1), q0)
+    assert 0 < LIM[1] - res.q[1] <= 1e-12
+    assert -1e-14 <= res.objective_value - f_lim <= 1e-12 * (1 + f_lim)
+
+
+def test_candidate_function_derivatives_along_the_curve():
+    # two roots of a candidate function F in one grid cell are found from the sign change of
+    # dF/dlambda along the flow dq/dlambda = t (redundancy._candidate_functions(deriv=True));
+    # a parameter s of a piece moves q along sigma * branch * t. Both against central finite
+    # differences in s.
+    links = tuple(WIDE.link_lengths)
+    pc = rd._n3_pieces(WIDE, np.array([[3.1, 1.7], [0.9, -2.2]]))
+    s = np.array([0.2, 0.45, 0.7, 0.9])
+    h = 1e-6
+    for p in range(len(pc.tgt)):
+        one = pc.take(np.full(len(s), p))
+        for branch in (1, -1):
+            br = np.full(len(s), branch)
+            q = rd._points_q(one, s, br, links)
+            dqds = (rd._points_q(one, s + h, br, links) - rd._points_q(one, s - h, br, links)) / (
+                2 * h
+            )
+            t = rd._tangent(q[:, 1], q[:, 2], links)
+            lam = np.sum(dqds * t, axis=1) / np.sum(t * t, axis=1)  # dlambda/ds
+            np.testing.assert_allclose(dqds, lam[:, None] * t, atol=1e-7)  # q' parallel to t
+            assert np.all(np.sign(lam) == pc.sigma[p] * branch)
+            for name in EXACT:
+                _, dF = rd._candidate_functions(name, q, Q0_WIDE, WIDE.joint_limits, links, True)
+                Fp = rd._candidate_functions(
+                    name, rd._points_q(one, s + h, br, links), Q0_WIDE, WIDE.joint_limits, links
+                )
+                Fm = rd._candidate_functions(
+                    name, rd._points_q(one, s - h, br, links), Q0_WIDE, WIDE.joint_limits, links
+                )
+                np.testing.assert_allclose((Fp - Fm) / (2 * h), dF * lam[:, None], atol=1e-6)
+
+
+def test_symmetric_fold_behind_the_base_by_hand():
+    # WIDE (links 2, 2, 1) reaches the base point (0, 0), 1 b behind joint 1, with every joint
+    # at 2 pi / 3: (1, 0) + 2 (cos 120, sin 120) + 2 (cos 240, sin 240) + (1, 0) = (0, 0), and
+    # with the mirror image -q (a tie; branch +1 wins). From q0 = 0 max |dq| = 2 pi / 3 there,
+    # no worse than the dense scan. Functions that vanish exactly at the extremum of a grid cell
+    # occur here: splitting such a cell at an exact root once made the root finder divide by 0.
+    lim = WIDE.joint_limits
+    f_bf, _ = brute_force(np.zeros(2), np.zeros(3), "max-abs", arm=WIDE)
+    for G in (16, 64, 1000):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            res = rd.ik(WIDE, (0.0, 0.0), None, "max-abs", grid_points=G)
+        assert res.status == "ok" and res.branch == 1
+        np.testing.assert_allclose(res.q, 2 * np.pi / 3, atol=1e-9)
+        assert res.objective_value == pytest.approx(2 * np.pi / 3, abs=1e-12)
+        assert res.objective_value <= f_bf + 1e-12
+        assert np.all(np.abs(res.q) < lim)
+        assert np.hypot(*kin.endpoint(WIDE, res.q)) <= 1e-12
 
 
 def test_mirror_tie_is_broken_deterministically():

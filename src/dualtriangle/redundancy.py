@@ -16,7 +16,7 @@ fixed set of starts).
 
 Admissible means ``|q_i| < q_lim_i`` for every joint (open set). Where the best admissible value
 is only approached at a limit, the returned point lies inside the limit by at most 1e-12 rad
-(in practice by about 1e-13 rad).
+(in practice by about 1e-14 rad).
 """
 
 from __future__ import annotations
@@ -44,8 +44,14 @@ OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
 
 #: Targets within this many units of b of the workspace boundary count as reachable.
 REACH_TOL = 1e-12
-#: Solutions at a joint limit are returned this far inside it (rad); must be < 1e-12.
-LIMIT_MARGIN = 1e-13
+#: Solutions at a joint limit are returned this far inside it (rad); must be < 1e-12. The
+#: objective there is worse than its limit value by about LIMIT_MARGIN |df/dq_i| along the
+#: curve, which grows where the curve meets the limit at a grazing angle (with 1e-13 that
+#: cost up to 8e-12 relative); 1e-14 keeps it below 1e-12 and is still 5 times the rounding
+#: of q at the analytic q1 / q3 window ends (at most 2.2e-15 rad measured for a/b in
+#: [0.3, 10]; where it is larger, near q_lim = pi, the limit functions of
+#: _candidate_functions still bracket the boundary).
+LIMIT_MARGIN = 1e-14
 #: eq. (16) is declared singular when cond(J J^T) exceeds this.
 COND_MAX = 1e12
 #: Default number of grid points per inverse-kinematics branch per arc of q1 (n = 3).
@@ -401,18 +407,31 @@ def _curve(pc: _Pieces, m, links):
     return q1, q2p, q2m, q3p
 
 
-def _tangent(q2, q3, links):
+def _tangent(q2, q3, links, flow=False):
     """Null vector of the 2 x 3 Jacobian, ``t = J_row1 x J_row2`` (tangent of the curve).
 
     ``t = (l2 l3 s3, -l1 l3 s23 - l2 l3 s3, l1 l2 s2 + l1 l3 s23)``; smooth
     everywhere, also at the folds.
+
+    With ``flow=True`` also returns ``Dt = (dt/dq) t``, the derivative of t along the flow
+    ``dq/dlambda = t`` that traces the curve (t does not depend on q1, so
+    ``Dt = t_2 dt/dq2 + t_3 dt/dq3``): the derivative of any function g(q) along the curve is
+    ``grad g . t``, and that of ``c . t`` is ``c . Dt``.
     """
     l1, l2, l3 = links
     s2, s3, s23 = np.sin(q2), np.sin(q3), np.sin(q2 + q3)
     t1 = l2 * l3 * s3
     t2 = -l1 * l3 * s23 - t1
     t3 = l1 * l2 * s2 + l1 * l3 * s23
-    return np.stack([t1, t2, t3], axis=-1)
+    t = np.stack([t1, t2, t3], axis=-1)
+    if not flow:
+        return t
+    a23 = l1 * l3 * np.cos(q2 + q3)
+    b3 = l2 * l3 * np.cos(q3)
+    d1 = b3 * t3
+    d2 = -a23 * (t2 + t3) - d1
+    d3 = (l1 * l2 * np.cos(q2) + a23) * t2 + a23 * t3
+    return t, np.stack([d1, d2, d3], axis=-1)
 
 
 # Lipschitz constants of the "distance" D (objective, or its square root for min-norm) with
@@ -436,7 +455,7 @@ def _objective_D(objective, dq1, dq2, dq3):
     return f, np.sqrt(f)
 
 
-def _candidate_functions(objective, q, q0, limits, links):
+def _candidate_functions(objective, q, q0, limits, links, deriv=False):
     """Functions whose sign changes along the curve bracket every candidate optimum.
 
     All are continuous along the curve (smooth in s), so that each sign change in a grid cell
@@ -445,33 +464,54 @@ def _candidate_functions(objective, q, q0, limits, links):
     Parameters
     ----------
     q : ndarray, shape (M, 3)
+    deriv : bool
+        Also return the derivative of every column along the flow ``dq/dlambda = t``
+        (see :func:`_tangent`). It changes sign between the two roots of a column that has two
+        roots in one grid cell (same sign at both ends): that is how such pairs are found.
 
     Returns
     -------
     F : ndarray, shape (M, nf)
         Kinks, stationary points of smooth pieces, and the limit boundaries
         ``|q_i| - (q_lim_i - LIMIT_MARGIN)`` (the last three columns).
+    dF : ndarray, shape (M, nf)
+        Only with ``deriv=True``: ``dF/dlambda``.
     """
     dq = q - q0
-    t = _tangent(q[:, 1], q[:, 2], links)
+    if deriv:
+        t, Dt = _tangent(q[:, 1], q[:, 2], links, flow=True)
+    else:
+        t = _tangent(q[:, 1], q[:, 2], links)
     # limit boundaries LIMIT_MARGIN inside the limits, so that the refined point is admissible
     lim = np.abs(q) - (limits - LIMIT_MARGIN)
+    t1, t2, t3 = t[:, 0], t[:, 1], t[:, 2]
+    i, j = np.array([0, 0, 1]), np.array([1, 2, 2])
     if objective == "sum-abs":
         # kinks dq_i = 0. On a smooth piece with sign pattern sigma = sign(dq), the derivative
         # of sum |dq_i| along the curve is proportional to sigma . t: one smooth function per
         # pattern (up to the overall sign), each bracketed on its own, so that a cell holding
         # several kinks still shows the stationary point of every piece between them.
-        t1, t2, t3 = t[:, 0], t[:, 1], t[:, 2]
         stat = np.stack([t1 + t2 + t3, t1 + t2 - t3, t1 - t2 + t3, t1 - t2 - t3], axis=1)
         cols = [dq, stat, lim]
+        if deriv:
+            d1, d2, d3 = Dt[:, 0], Dt[:, 1], Dt[:, 2]
+            dstat = np.stack([d1 + d2 + d3, d1 + d2 - d3, d1 - d2 + d3, d1 - d2 - d3], axis=1)
+            dcols = [t, dstat, np.sign(q) * t]
     elif objective == "max-abs":
         # kinks |dq_i| = |dq_j| (dq_i -+ dq_j = 0) and dq_i = 0; stationary |dq_i|: t_i = 0
-        i, j = np.array([0, 0, 1]), np.array([1, 2, 2])
         cols = [dq, t, dq[:, i] - dq[:, j], dq[:, i] + dq[:, j], lim]
+        if deriv:
+            dcols = [t, Dt, t[:, i] - t[:, j], t[:, i] + t[:, j], np.sign(q) * t]
     else:
         # stationary points of sum dq^2: dq . t = 0
         cols = [np.sum(dq * t, axis=1, keepdims=True), lim]
-    return np.concatenate(cols, axis=1)
+        if deriv:
+            dstat = np.sum(t * t, axis=1, keepdims=True) + np.sum(dq * Dt, axis=1, keepdims=True)
+            dcols = [dstat, np.sign(q) * t]
+    F = np.concatenate(cols, axis=1)
+    if deriv:
+        return F, np.concatenate(dcols, axis=1)
+    return F
 
 
 def _points_q(pc: _Pieces, s, branch, links):
@@ -542,11 +582,11 @@ def _grid_phase(arm, T, q0, objective, G, offset):
         LB = D[:, 1:] + D[:, :-1]
         LB *= 0.5
         LB += chord
-        # a cell with some joint beyond its limit at both ends is inadmissible throughout
-        # (at most one crossing of a limit per cell, as for every candidate function)
-        dead = ~ok2[:, 1:] & ~ok2[:, :-1]
-        dead |= dead13
-        per.append((q2, q3, f, D, feas, LB, dead))
+        # q2 beyond its limit at both ends of a cell: inadmissible throughout unless q2 has an
+        # extremum inside (checked below); q1 and q3 are monotone on a piece, so a cell with
+        # one of them beyond its limit at both ends is inadmissible throughout
+        dead2 = ~ok2[:, 1:] & ~ok2[:, :-1]
+        per.append((q2, q3, f, D, feas, LB, dead2))
     # best admissible grid value per target (pieces are sorted by target)
     U = np.full(N, np.inf)
     V = np.full(N, np.inf)
@@ -558,27 +598,78 @@ def _grid_phase(arm, T, q0, objective, G, offset):
     Ut = U[pc.tgt][:, None]
     Ut = Ut + 1e-12 * (1.0 + Ut)
     Vt = (V + _tie_tol(V))[pc.tgt][:, None]
-    br_parts, near_parts = [], []
-    for bsign, (q2, q3, f, _, feas, LB, dead) in zip((1.0, -1.0), per, strict=True):
+    br_parts, ex_parts, near_parts = [], [], []
+    l1, l2 = links[:2]
+    for bsign, (q2, q3, f, _, feas, LB, dead2) in zip((1.0, -1.0), per, strict=True):
         LB -= Ut
-        kp, kj = np.nonzero(~dead & (LB <= 0.0))
-        qa = np.stack([q1[kp, kj], q2[kp, kj], q3[kp, kj]], axis=1)
-        qb = np.stack([q1[kp, kj + 1], q2[kp, kj + 1], q3[kp, kj + 1]], axis=1)
-        Fa = _candidate_functions(objective, qa, q0, limits, links)
-        Fb = _candidate_functions(objective, qb, q0, limits, links)
-        ci, fi = np.nonzero(((Fa > 0) & (Fb < 0)) | ((Fa < 0) & (Fb > 0)))
+        live = LB <= 0.0
+        live &= ~dead13
+        kp, kj = np.nonzero(live)
+        # revive the cells with q2 beyond its limit at both ends where t2 = dq2/dlambda changes
+        # sign (t2 = -l3 (l1 sin(q2 + q3) + l2 sin q3)): q2 has an extremum there and may dip
+        # inside its limit (a window of admissible points, bounded by two roots of the limit
+        # function; found below like any double root)
+        x = np.flatnonzero(dead2[kp, kj])
+        if len(x):
+            xp, xj = kp[x], kj[x]
+            t2a = l1 * np.sin(q2[xp, xj] + q3[xp, xj]) + l2 * np.sin(q3[xp, xj])
+            t2b = l1 * np.sin(q2[xp, xj + 1] + q3[xp, xj + 1]) + l2 * np.sin(q3[xp, xj + 1])
+            keep = np.ones(len(kp), dtype=bool)
+            keep[x] = ((t2a > 0) & (t2b < 0)) | ((t2a < 0) & (t2b > 0))
+            kp, kj = kp[keep], kj[keep]
+        # the candidate functions at the ends of the live cells, evaluated once per grid point:
+        # live cells mostly come in runs that share their ends. ia (flat index of each cell's
+        # first point) is sorted; a run ends where the next cell does not start at ia + 1.
+        ia = kp * G + kj
+        run_end = np.ones(len(ia), dtype=bool)
+        run_end[:-1] = ia[1:] != ia[:-1] + 1
+        ra = np.arange(len(ia))
+        ra[1:] += np.cumsum(run_end[:-1])
+        rb = ra + 1
+        pts = np.empty(len(ia) + int(run_end.sum()), dtype=ia.dtype)
+        pts[ra] = ia
+        pts[rb[run_end]] = ia[run_end] + 1
+        Qp = np.stack([q1.ravel()[pts], q2.ravel()[pts], q3.ravel()[pts]], axis=1)
+        Fp, dFp = _candidate_functions(objective, Qp, q0, limits, links, deriv=True)
+        Fa, Fb, dFa, dFb = Fp[ra], Fp[rb], dFp[ra], dFp[rb]
+        pos_a, neg_a, pos_b, neg_b = Fa > 0, Fa < 0, Fb > 0, Fb < 0
+        ci, fi = np.nonzero((pos_a & neg_b) | (neg_a & pos_b))
         br_parts.append(
             (kp[ci], np.full(len(ci), bsign), fi, s[kj[ci]], s[kj[ci] + 1], Fa[ci, fi], Fb[ci, fi])
+        )
+        # same sign at both ends and an extremum towards zero inside (a maximum of a negative
+        # function, a minimum of a positive one): possibly two roots in the cell (two kinks, a
+        # window inside a limit, ...). Along a piece, s moves q along sigma * branch * t
+        # (dq1/ds has the sign of sigma, t1 = l2 l3 sin q3 that of the branch), so
+        # dF/ds = sigma * branch * dF/dlambda.
+        sdir = np.where(neg_a, -1.0, 1.0) * (pc.sigma[kp] * bsign)[:, None]
+        dFa *= sdir
+        dFb *= sdir
+        ei, efi = np.nonzero(((pos_a & pos_b) | (neg_a & neg_b)) & (dFa < 0) & (dFb > 0))
+        ex_parts.append(
+            (
+                kp[ei],
+                np.full(len(ei), bsign),
+                efi,
+                s[kj[ei]],
+                s[kj[ei] + 1],
+                dFa[ei, efi] * sdir[ei, efi],
+                dFb[ei, efi] * sdir[ei, efi],
+                Fa[ei, efi],
+                Fb[ei, efi],
+            )
         )
         gp, gj = np.nonzero(feas & (f <= Vt))
         near_parts.append(
             (pc.tgt[gp] + offset, np.stack([q1[gp, gj], q2[gp, gj], q3[gp, gj]], axis=1), f[gp, gj])
         )
     bp, bbr, fi, sa, sb, ya, yb = (np.concatenate(x) for x in zip(*br_parts, strict=True))
+    bp = np.concatenate([bp, np.concatenate([x[0] for x in ex_parts])])
+    ex = tuple(np.concatenate(x) for x in zip(*ex_parts, strict=True))[1:]
     bpc = pc.take(bp)
     bpc = _Pieces(**{**bpc.__dict__, "tgt": bpc.tgt + offset})
     near = tuple(np.concatenate(x) for x in zip(*near_parts, strict=True))
-    return bpc, bbr, fi, sa, sb, ya, yb, near
+    return bpc, bbr, fi, sa, sb, ya, yb, ex, near
 
 
 def _tie_tol(V):
@@ -595,8 +686,9 @@ def _itp_refine(fun, a, b, ya, yb, eps):
     """
     a = a.copy()
     b = b.copy()
-    # orient every bracket so that the function is negative at a
-    flip = ya > 0
+    # orient every bracket so that the function is negative at a (or zero at a and positive at
+    # b: a bracket split at an exact root)
+    flip = (ya > 0) | ((ya == 0) & (yb < 0))
     sg = np.where(flip, -1.0, 1.0)
     ya = ya * sg
     yb = yb * sg
@@ -648,11 +740,46 @@ def _solve_n3(arm, T, q0, objective, G):
     ]
     if not parts:
         return np.full((0, 3), np.nan), np.full(0, np.nan), np.zeros(0, dtype=bool)
-    bpc = _Pieces(
+    allpc = _Pieces(
         *(np.concatenate([getattr(p[0], f) for p in parts]) for f in _Pieces.__dataclass_fields__)
     )
     bbr, fi, sa, sb, ya, yb = (np.concatenate([p[i] for p in parts]) for i in range(1, 7))
-    near_t, near_q, near_f = (np.concatenate([p[7][i] for p in parts]) for i in range(3))
+    ebr, efi, esa, esb, eda, edb, eya, eyb = (
+        np.concatenate([p[7][i] for p in parts]) for i in range(8)
+    )
+    near_t, near_q, near_f = (np.concatenate([p[8][i] for p in parts]) for i in range(3))
+    # the grid phase returns the pieces of the sign-change brackets, then of the extremum ones
+    is_br = np.concatenate([np.arange(len(p[1]) + len(p[7][0])) < len(p[1]) for p in parts])
+    bpc = allpc.take(np.flatnonzero(is_br))
+    epc = allpc.take(np.flatnonzero(~is_br))
+
+    # ---- extrema of candidate functions with the same sign at both ends of a cell: where the
+    # value at the extremum has the other sign, the cell holds two roots; bracket each
+    if len(efi):
+
+        def dfun(idx, x):
+            qm = _points_q(epc.take(idx), x, ebr[idx], links)
+            _, dF = _candidate_functions(objective, qm, q0, limits, links, deriv=True)
+            return dF[np.arange(len(idx)), efi[idx]]
+
+        ma, mb = _itp_refine(dfun, esa, esb, eda, edb, 2.0**-54)
+        sm = 0.5 * (ma + mb)
+        Fm = _candidate_functions(objective, _points_q(epc, sm, ebr, links), q0, limits, links)
+        ym = Fm[np.arange(len(efi)), efi]
+        split = np.flatnonzero(~(ym * np.sign(eya) > 0.0))
+        two = np.r_[split, split]
+        bpc = _Pieces(
+            *(
+                np.concatenate([getattr(bpc, f), getattr(epc, f)[two]])
+                for f in _Pieces.__dataclass_fields__
+            )
+        )
+        bbr = np.concatenate([bbr, ebr[two]])
+        fi = np.concatenate([fi, efi[two]])
+        sa = np.concatenate([sa, esa[split], sm[split]])
+        sb = np.concatenate([sb, sm[split], esb[split]])
+        ya = np.concatenate([ya, eya[split], ym[split]])
+        yb = np.concatenate([yb, ym[split], eyb[split]])
 
     # ---- refine every bracket of every target at once, to the resolution of s
     def fun(idx, x):
@@ -679,7 +806,7 @@ def _solve_n3(arm, T, q0, objective, G):
     # ---- deterministic choice among (near-)ties: values within _tie_tol of the best are
     # ties; prefer branch +1, then the smallest q1; then take the best value in the leader's
     # neighbourhood (the exact optimum, not a neighbouring grid point or bracket end).
-    sel = np.flatnonzero(all_f <= (V + _tie_tol(V))[all_t])
+    sel = np.flatnonzero(np.isfinite(all_f) & (all_f <= (V + _tie_tol(V))[all_t]))
     all_t, all_q, all_f = all_t[sel], all_q[sel], all_f[sel]
     q_out = np.full((N, 3), np.nan)
     f_out = np.full(N, np.nan)
@@ -911,15 +1038,30 @@ def ik(
     combinations ``sigma . t`` for every sign pattern sigma (sum-abs) and ``dq . t``
     (min-norm), ``|q_i| - q_lim_i``), or at an arc end. Sign changes on a grid of
     ``grid_points`` per branch per arc bracket the roots; cells whose Lipschitz lower bound
-    exceeds the best grid value, or that lie beyond a limit at both ends, are dropped; the
-    rest are refined together by a vectorised ITP method (superlinear, never slower than
-    bisection) to the resolution of s. The refined points and the best grid points are the
-    candidates; each is an exact closed-form solution, so ``|p(q) - target|`` is at rounding
-    level (about 1e-15 b). The result is the global optimum provided no grid cell holds two
-    roots of the same candidate function (two features closer than a cell: then their values
-    differ by a tiny amount). Values within ``1e-12 (1 + f)`` of the best are ties, broken by
-    branch +1 first, then the smallest q1. The work is array code over the whole batch (the
-    grid in chunks of bounded memory); there is no loop per target.
+    exceeds the best grid value, or that are inadmissible throughout (q1 or q3, which are
+    monotone on an arc, beyond the limit at both ends; q2 beyond it at both ends without an
+    extremum between), are dropped. A function with the same sign at both ends of a cell and
+    an extremum towards zero between them (its derivative along the curve changes sign the
+    right way) may have two roots there: a q2 that dips inside its limit (a window of
+    admissible points narrower than a cell), two kinks, two stationary points. Such
+    extrema are located first and, where the function changes sign there, the cell is split
+    into two brackets. All brackets are then refined together by a vectorised ITP method
+    (superlinear, never slower than bisection) to the resolution of s. The refined points
+    and the best grid points are the candidates; each is an exact closed-form solution, so
+    ``|p(q) - target|`` is at rounding level (about 1e-15 b). The result is the global
+    optimum unless one grid cell holds three roots of one candidate function (or two
+    extrema of it). Values within ``1e-12 (1 + f)`` of the best are ties, broken by branch
+    +1 first, then the smallest q1. The work is array code over the whole batch (the grid
+    in chunks of bounded memory); there is no loop per target.
+
+    Accuracy: ``q`` solves the problem exactly for a target within rounding (about 1e-16
+    relative) of the given one. Where the optimum is ill-conditioned this is all that is
+    defined: within about 1e-6 b of the outer boundary the solution curve is a loop of size
+    ~ sqrt(reach - r), and the optimal value moves by up to ~1e6 times a change of the target
+    (measured: values differing by up to 1e-8 relative from an independent reference there,
+    both on the target to 1e-15 b). An optimum on a limit is returned LIMIT_MARGIN inside it,
+    which costs about LIMIT_MARGIN |df/dq_i| (below 1e-12 relative in the tests; more where
+    the curve meets the limit at a fold, q3 -> 0, where it grows like sqrt(LIMIT_MARGIN)).
 
     **n = 1, 2:** closed form (n = 2: the objective picks between the two elbow solutions,
     q2 >= 0 first on ties). **n >= 4:** SLSQP from a fixed set of starts (q0 and bent shapes
