@@ -762,7 +762,9 @@ def _solve_n3(arm, T, q0, objective, G):
             _, dF = _candidate_functions(objective, qm, q0, limits, links, deriv=True)
             return dF[np.arange(len(idx)), efi[idx]]
 
-        ma, mb = _itp_refine(dfun, esa, esb, eda, edb, 2.0**-54)
+        # only the sign of F at the extremum matters (each split bracket is checked for a sign
+        # change): locating the extremum to 2^-30 in s changes F there by O(2^-60)
+        ma, mb = _itp_refine(dfun, esa, esb, eda, edb, 2.0**-30)
         sm = 0.5 * (ma + mb)
         Fm = _candidate_functions(objective, _points_q(epc, sm, ebr, links), q0, limits, links)
         ym = Fm[np.arange(len(efi)), efi]
