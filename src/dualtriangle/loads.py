@@ -91,37 +91,21 @@ def _torques(arm, q, F):
     return np.matmul(F[..., None, :], J)[..., 0, :]
 
 
+def _per_segment(fn, arm: Manipulator, q, rest):
+    """``fn(segment_i, q[..., i], rest[..., i, :])`` for every segment, stacked to (..., n)."""
+    return np.stack(
+        [fn(s, q[..., i], rest[..., i, :]) for i, s in enumerate(arm.segments)], axis=-1
+    )
+
+
 def _segment_terms(arm: Manipulator, q, rest, *, energy=False, torque=True, stiff=False):
     """Per-segment E_i, M_i, K_i at ``q[..., i]`` with ``rest[..., i, :]``, each (..., n)."""
-    out = []
-    if energy:
-        out.append(
-            np.stack(
-                [
-                    segment.spring_energy(s, q[..., i], rest[..., i, :])
-                    for i, s in enumerate(arm.segments)
-                ],
-                axis=-1,
-            )
-        )
-    if torque:
-        out.append(
-            np.stack(
-                [segment.torque(s, q[..., i], rest[..., i, :]) for i, s in enumerate(arm.segments)],
-                axis=-1,
-            )
-        )
-    if stiff:
-        out.append(
-            np.stack(
-                [
-                    segment.stiffness(s, q[..., i], rest[..., i, :])
-                    for i, s in enumerate(arm.segments)
-                ],
-                axis=-1,
-            )
-        )
-    return out
+    wanted = (
+        (energy, segment.spring_energy),
+        (torque, segment.torque),
+        (stiff, segment.stiffness),
+    )
+    return [_per_segment(fn, arm, q, rest) for flag, fn in wanted if flag]
 
 
 def potential_energy(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> np.ndarray:
