@@ -14,6 +14,8 @@ import numpy as np
 #: Every failure code the package reports. Where several apply, checks run in the order
 #: input validation, eq. (2) for the parameters, q0 within the limits, reachability and
 #: limits, singular Jacobian, control (rest lengths), whole-chain stability, simulation.
+#: ``unstable_equilibrium`` is :func:`statics.simulate`'s own (the chain came to rest on an
+#: equilibrium that is not a minimum); ``interrupted`` (Ctrl-C) can come at any point.
 STATUS_CODES = (
     "invalid_parameters",
     "unstable_parameters",
@@ -24,7 +26,18 @@ STATUS_CODES = (
     "nonpositive_rest_length",
     "unstable_configuration",
     "simulation_mismatch",
+    "unstable_equilibrium",
+    "interrupted",
 )
+
+#: Accepted range of every dimensionless magnitude, ends included (docs/conventions.md,
+#: "Accepted ranges"): a/b, L0/b, every length / b, rest lengths / b, |target| / b,
+#: |F| / (k b), |M_ext| / (k b^2) and stiffness ratios, with b and k the scales of the first
+#: segment (``Segment.length_scale``, ``Segment.stiffness_scale``). Zero is accepted where it
+#: means something (a force, a torque, a target at the origin).
+MAGNITUDE_RANGE = (1e-6, 1e6)
+# the ends are included up to rounding of the ratio itself
+_RANGE_SLACK = 1e-12
 
 OK = "ok"
 
@@ -95,3 +108,44 @@ def as_finite_array(name: str, value, *, shape_tail: tuple[int, ...] | None = No
 def _short(value) -> str:
     text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
     return text if len(text) <= 120 else text[:117] + "..."
+
+
+def check_magnitude(
+    name: str, value, scale: float, scale_name: str, *, allow_zero: bool = False, norm_axis=None
+) -> None:
+    """Raise ``invalid_parameters`` unless ``|value| / scale`` lies in :data:`MAGNITUDE_RANGE`.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message (e.g. ``"force"``).
+    value : array_like
+        Finite values (validated before); checked entry by entry, or by their Euclidean norm
+        along ``norm_axis`` (e.g. ``-1`` for points and forces).
+    scale : float
+        The arm's own scale of this quantity (b, k b, k b^2, ...), positive.
+    scale_name : str
+        How the scale is written in the message (``"b"``, ``"k b"``).
+    allow_zero : bool
+        Accept exact zeros (a zero force, a zero torque).
+    """
+    lo, hi = MAGNITUDE_RANGE
+    arr = np.asarray(value, dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        mag = np.abs(arr) if norm_axis is None else np.linalg.norm(arr, axis=norm_axis)
+        ratio = mag / scale
+        ok = (ratio >= lo * (1.0 - _RANGE_SLACK)) & (ratio <= hi * (1.0 + _RANGE_SLACK))
+    if allow_zero:
+        ok = ok | (mag == 0.0)
+    if np.all(ok):
+        return
+    flat = np.flatnonzero(~np.asarray(ok).ravel())[0]
+    shown = np.asarray(arr if norm_axis is None else mag).ravel()[flat]
+    what = f"|{name}|" if norm_axis is not None else name
+    zero = " (or exactly 0)" if allow_zero else ""
+    raise invalid(
+        f"{what} = {float(shown)!r} is outside the accepted range: {what} / {scale_name} must "
+        f"be within {lo:g} .. {hi:g}{zero}, i.e. {what} within {lo * scale!r} .. "
+        f"{hi * scale!r} for {scale_name} = {float(scale)!r} (see docs/conventions.md, "
+        f"accepted ranges)"
+    )

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import as_finite_array, invalid
+from .errors import as_finite_array, check_magnitude, invalid
 from .segment import Segment
 
 __all__ = ["Manipulator"]
@@ -35,6 +35,15 @@ class Manipulator:
         for i, s in enumerate(segs):
             if not isinstance(s, Segment):
                 raise invalid(f"segments[{i}] must be a Segment, got {s!r}")
+        # every segment's lengths and stiffnesses relative to the first segment's scales
+        b, k = segs[0].length_scale, segs[0].stiffness_scale
+        for i, s in enumerate(segs[1:], start=2):
+            for name in ("a1", "b1", "a2", "b2", "L0"):
+                check_magnitude(f"segment {i} {name}", getattr(s, name), b, "b (segment 1's b1)")
+            for name in ("k1", "k2"):
+                check_magnitude(
+                    f"segment {i} {name}", getattr(s, name), k, "k (segment 1's (k1 + k2)/2)"
+                )
         object.__setattr__(self, "segments", segs)
 
     @classmethod
@@ -60,6 +69,26 @@ class Manipulator:
     def base_offset(self) -> float:
         """x of joint 1: the height b1 of the base triangle."""
         return self.segments[0].b1
+
+    @property
+    def length_scale(self) -> float:
+        """``b``: b1 of the first segment, the one length unit of tolerances and ranges."""
+        return self.segments[0].length_scale
+
+    @property
+    def stiffness_scale(self) -> float:
+        """``k``: (k1 + k2) / 2 of the first segment."""
+        return self.segments[0].stiffness_scale
+
+    @property
+    def force_scale(self) -> float:
+        """``k b``: the unit of end-point forces in tolerances and accepted ranges."""
+        return self.stiffness_scale * self.length_scale
+
+    @property
+    def energy_scale(self) -> float:
+        """``k b^2``: the unit of energies, torques and Hessian entries."""
+        return self.stiffness_scale * self.length_scale**2
 
     @property
     def link_lengths(self) -> np.ndarray:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import OK, as_finite_array, check_positive_finite, invalid
+from .errors import OK, as_finite_array, check_magnitude, check_positive_finite, invalid
 
 __all__ = [
     "ControlLawResult",
@@ -73,6 +73,11 @@ class Segment:
     def __post_init__(self):
         for name in ("a1", "b1", "a2", "b2", "k1", "k2", "L0"):
             object.__setattr__(self, name, check_positive_finite(name, getattr(self, name)))
+        # magnitudes far outside what the model means are refused before any computation:
+        # lengths relative to b1, k2 relative to k1 (docs/conventions.md, accepted ranges)
+        for name in ("a1", "a2", "b2", "L0"):
+            check_magnitude(name, getattr(self, name), self.b1, "b1")
+        check_magnitude("k2", self.k2, self.k1, "k1")
 
     @classmethod
     def symmetric(cls, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7) -> Segment:
@@ -113,6 +118,16 @@ class Segment:
         seen from O); admissible angles are ``|q| < q_lim``.
         """
         return math.pi - self.beta12
+
+    @property
+    def length_scale(self) -> float:
+        """``b = b1``: the length unit of tolerances and accepted ranges (conventions.md)."""
+        return self.b1
+
+    @property
+    def stiffness_scale(self) -> float:
+        """``k = (k1 + k2) / 2``: the stiffness unit of tolerances and accepted ranges."""
+        return 0.5 * (self.k1 + self.k2)
 
     @property
     def rest_lengths_nominal(self) -> tuple[float, float]:
