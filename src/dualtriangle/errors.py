@@ -132,7 +132,14 @@ def check_magnitude(
     lo, hi = MAGNITUDE_RANGE
     arr = np.asarray(value, dtype=float)
     with np.errstate(over="ignore", invalid="ignore"):
-        mag = np.abs(arr) if norm_axis is None else np.linalg.norm(arr, axis=norm_axis)
+        if norm_axis is None:
+            mag = np.abs(arr)
+        else:
+            # a scaled norm: |F| of a force near 1e200 k b (an arm with k = 1e200) must not
+            # overflow in the squares
+            big = np.max(np.abs(arr), axis=norm_axis, keepdims=True)
+            unit = np.where(big > 0.0, big, 1.0)
+            mag = np.squeeze(big, axis=norm_axis) * np.linalg.norm(arr / unit, axis=norm_axis)
         ratio = mag / scale
         ok = (ratio >= lo * (1.0 - _RANGE_SLACK)) & (ratio <= hi * (1.0 + _RANGE_SLACK))
     if allow_zero:
