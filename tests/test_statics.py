@@ -36,7 +36,8 @@ def test_released_at_a_saddle_it_stays_and_reports_instability():
     # q = 0 with equal rest lengths is an equilibrium by symmetry; its stiffness is
     # K(0) = k (L0 b - 2 (b^2 - a^2)) = 1.0 - 2 (1 - 0.25) = -0.5 (eq. 3 at q = 0)
     res = simulate(BISTABLE, [[1.0, 1.0]], (0.0, 0.0), [0.0])
-    assert res.success and res.q[0] == 0.0
+    # not a minimum: unstable_equilibrium (issue 7), q and eigenvalues of that point
+    assert res.status == "unstable_equilibrium" and not res.success and res.q[0] == 0.0
     assert res.stable is False
     assert res.hessian_eigenvalues[0] == pytest.approx(-0.5, abs=1e-12)
 
@@ -133,7 +134,8 @@ def test_axial_compression_buckles_the_released_chain():
     assert above.success and above.stable and np.max(np.abs(above.q)) > 0.05
     # exactly straight and above the load: an (unstable) equilibrium it stays at
     stay = simulate(arm, rest, (-1.05 * P_crit, 0.0), (0.0, 0.0))
-    assert stay.success and not stay.stable and np.all(stay.q == 0.0)
+    assert stay.status == "unstable_equilibrium" and not stay.success
+    assert not stay.stable and np.all(stay.q == 0.0)
 
 
 def test_running_into_a_joint_limit():

@@ -6,14 +6,16 @@ release: the end of the overdamped gradient flow
 
     dq/dt = -grad V(q),    V(q) = sum_i E_i(q_i) - F . p(q)
 
-(time in units of the damping over ``k b^2``). The flow only ever goes downhill along the
-steepest-descent path, so it stays in the basin of attraction of the start point: unlike a
-global or line-search minimiser, it cannot jump over an energy barrier into another
-equilibrium. It is integrated with a stiff method with the analytic Jacobian
-``-H`` (:func:`scipy.integrate.solve_ivp` with LSODA, which integrates by BDF once the flow
-is stiff) until the chain has settled (the gradient is small and the Hessian positive
-definite), then polished with safeguarded Newton steps (short, each must reduce the
-gradient, the Hessian positive definite at every iterate) to rounding level.
+(time in units of the damping over ``k b^2``). Everything is computed in the arm's own units
+(lengths over b, V over k b^2, :class:`_Potential`), so the same q comes out for any consistent
+units. The flow only ever goes downhill along the steepest-descent path, so it stays in the
+basin of attraction of the start point: unlike a global or line-search minimiser, it cannot
+jump over an energy barrier into another equilibrium. It is integrated with a stiff method
+with the analytic Jacobian ``-H`` (scipy's LSODA, which integrates by BDF once the flow is
+stiff, stepped here with its event roots always bracketed and its warnings turned into a
+status; BDF redoes a leg LSODA gives up on) until the chain has settled (the gradient is small
+and the Hessian positive definite), then polished with safeguarded Newton steps (short, each
+must reduce the gradient, the Hessian positive definite at every iterate) to rounding level.
 
 The joint limits are stops, one-sided contacts: a joint whose flow reaches
 ``|q_i| = q_lim_i`` is held there while the potential presses it into the stop and let go
@@ -23,20 +25,22 @@ touches a stop on its way settles where the flow ends. This matters for the pipe
 redundancy resolution's optima often lie on a limit (1e-12 rad inside it), and a flow
 towards such an equilibrium may graze the stop before it settles. A chain released exactly
 at an equilibrium (the gradient below the tolerance) stays there, even at a saddle or
-maximum, and reports its stability; the flow can also end on an unstable equilibrium when
-it is released on its stable manifold (e.g. on a symmetry axis). Stability is reported as
-data: it does not make the result a failure.
+maximum; the flow can also end on an unstable equilibrium when it is released on its stable
+manifold (e.g. on a symmetry axis). Either is ``unstable_equilibrium``, and ``falls_to`` says
+where the chain settles when it leaves that point.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import BDF, LSODA
+from scipy.optimize import brentq
 
 from . import kinematics
-from .errors import OK, as_finite_array, check_positive_finite, invalid
+from .errors import OK, as_finite_array, check_magnitude, check_positive_finite, invalid
 from .manipulator import Manipulator
 
 __all__ = ["SimulationResult", "simulate"]
@@ -55,6 +59,13 @@ _MAX_ROUNDS = 8
 _METHOD = "LSODA"  # switches to BDF (with the Jacobian -H) when the flow is stiff
 _RTOL = 1e-6
 _ATOL = 1e-9
+_EPS = float(np.finfo(float).eps)
+#: Leaving an unstable equilibrium: the displacement along each eigenvector of a non-positive
+#: eigenvalue (rad), end points closer than _SAME_POINT (rad, max norm) are one point, and a
+#: bound on the releases (a chain of n joints has at most n unstable directions per point).
+_FALL_DISPLACEMENT = 1e-6
+_SAME_POINT = 1e-9
+_MAX_FALL_RELEASES = 256
 
 
 @dataclass(frozen=True)
@@ -84,6 +95,10 @@ class SimulationResult:
         the gradient decays only algebraically).
     message : str
         Explanation, empty on success.
+    falls_to : tuple of SimulationResult
+        For ``unstable_equilibrium``: the distinct points (within 1e-9 rad) where the chain
+        settles when it leaves that equilibrium (see :func:`simulate`), sorted by q
+        lexicographically, each with an empty ``falls_to``; empty otherwise.
     """
 
     q: np.ndarray
@@ -95,39 +110,67 @@ class SimulationResult:
     success: bool
     status: str
     message: str
+    falls_to: tuple[SimulationResult, ...] = field(default=())
 
 
 class _Potential:
-    """Gradient and Hessian of V at one configuration, vectorised over the segments.
+    """Dimensionless gradient and Hessian of V at one configuration, vectorised over segments.
 
-    The same formulas as :func:`segment.torque` / :func:`segment.stiffness` (eq. 1 and its
-    derivative) and :func:`loads.potential_gradient` / :func:`loads.potential_hessian`,
-    written once over arrays of per-segment parameters so that one evaluation costs a few
-    dozen array operations instead of a loop over segments (the integrator evaluates it
-    hundreds of times). Results are cached per configuration (the integrator and the events
-    revisit points).
+    Everything is in the arm's own units (``Manipulator.length_scale`` b and ``energy_scale``
+    k b^2): lengths over b, stiffnesses over k, the force over k b, so V, its gradient and its
+    Hessian come out in units of k b^2 and no number the flow sees depends on the units of k and
+    b (with k b^2 = 1e-200 or 1e200 the plain values underflowed or overflowed in the norms).
+
+    The formulas are those of :func:`segment.torque` / :func:`segment.stiffness` (eq. 1 and its
+    derivative), written without cancellation near the folds (conventions, contract item 8):
+    with the distance to the fold ``d_1 = q_lim - q``, ``d_2 = q_lim + q``
+    (``theta_i = pi - d_i``), ``u_i = cos(theta_i / 2) = sin(d_i / 2)`` and
+    ``w_i = sin(theta_i / 2) = cos(d_i / 2)``,
+
+        L_i^2 = (c1 - c2)^2 + 4 c1 c2 u_i^2,
+        c1 c2 sin(theta_i) / L_i = 2 c1 c2 u_i w_i / L_i,
+        K_i = k_i c1 c2 [-cos(theta_i) + L_i^0 ((c1 - c2)^2 cos(theta_i) + 4 c1 c2 u_i^4) / L_i^3]
+
+    (the last from ``cos(theta) L^2 + c1 c2 sin^2(theta) = (c1 - c2)^2 cos(theta) + 4 c1 c2 u^4``:
+    the textbook form ``L^0 c1 c2 sin^2/L^3 - (1 - L^0/L) cos`` is a difference of two terms of
+    size ``L^0 / L`` near the fold of almost equal triangles). For equal triangles (c1 = c2 = c)
+    ``L_i = 2 c u_i`` and the terms reduce to ``c w_i`` and ``k_i (-c^2 cos(theta_i) +
+    L_i^0 c u_i / 2)``, finite up to the limit. Results are cached per configuration (the
+    integrator and the events revisit points).
     """
 
     def __init__(self, arm, rest, F):
         segs = arm.segments
-        self.arm = arm
-        self.F = F
-        self.r1, self.r2 = rest[:, 0].copy(), rest[:, 1].copy()
-        self.k1 = np.array([s.k1 for s in segs])
-        self.k2 = np.array([s.k2 for s in segs])
-        c1 = np.array([s.c1 for s in segs])
-        c2 = np.array([s.c2 for s in segs])
+        b, k = arm.length_scale, arm.stiffness_scale
+        self.n = arm.n
+        self.F = np.asarray(F, dtype=float) / (k * b)
+        self.r1, self.r2 = rest[:, 0] / b, rest[:, 1] / b
+        self.k1 = np.array([s.k1 for s in segs]) / k
+        self.k2 = np.array([s.k2 for s in segs]) / k
+        c1 = np.array([s.c1 for s in segs]) / b
+        c2 = np.array([s.c2 for s in segs]) / b
         self.c = c1  # used where c1 == c2
         self.cc = c1 * c2
-        self.csq = c1 * c1 + c2 * c2
+        self.dsq = (c1 - c2) ** 2
         self.equal = c1 == c2
-        self.beta = np.array([s.beta12 for s in segs])
-        self.l = arm.link_lengths
+        self.lim = arm.joint_limits
+        self.l = arm.link_lengths / b
         n = arm.n
         self.idx = np.maximum.outer(np.arange(n), np.arange(n))
         self.diag = (np.arange(n), np.arange(n))
         self.all_equal = bool(np.all(self.equal))
         self.any_equal = bool(np.any(self.equal))
+        # Rounding floor of the gradient: each component is a sum of spring torque terms
+        # k_i c1 c2 sin(theta_i) and k_i L_i^0 c1 c2 sin(theta_i) / L_i (at most
+        # k_i L_i^0 sqrt(c1 c2)) and the load's torque (at most |F| times the reach), which cancel
+        # at an equilibrium; with rest lengths of ~1e6 b they are ~1e6 k b^2 and the gradient
+        # cannot be computed to better than ~1e-10 k b^2 (measured: 2e-10 .. 4e-10 at every
+        # Newton iterate at L0/b = 1e6). 64 eps of their size bounds that noise with a wide
+        # margin; for ordinary arms it is ~1e-13, far below the tolerance.
+        root = np.sqrt(self.cc)
+        terms = self.k1 * (self.cc + self.r1 * root) + self.k2 * (self.cc + self.r2 * root)
+        size = float(np.max(terms)) + float(np.hypot(*self.F)) * float(np.sum(self.l))
+        self.gradient_floor = 64.0 * _EPS * size
         self._cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def _eval(self, q):
@@ -135,25 +178,27 @@ class _Potential:
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        th1 = self.beta + q
-        th2 = self.beta - q
         cc, k1, k2, r1, r2 = self.cc, self.k1, self.k2, self.r1, self.r2
-        s1, s2 = np.sin(th1), np.sin(th2)
-        co1, co2 = np.cos(th1), np.cos(th2)
+        d1 = self.lim - q  # theta_1 = pi - d1
+        d2 = self.lim + q  # theta_2 = pi - d2
+        u1, u2 = np.sin(0.5 * d1), np.sin(0.5 * d2)  # cos(theta_i / 2)
+        w1, w2 = np.cos(0.5 * d1), np.cos(0.5 * d2)  # sin(theta_i / 2)
+        s1, s2 = np.sin(d1), np.sin(d2)  # sin(theta_i)
+        co1, co2 = -np.cos(d1), -np.cos(d2)  # cos(theta_i)
         if self.all_equal:
-            # equal triangles: c^2 sin(theta)/L = c sin(theta/2), finite up to the limit
-            g1, g2, K = self._equal_terms(th1, th2, co1, co2)
+            g1, g2, K = self._equal_terms(u1, u2, w1, w2, co1, co2)
         else:
-            L1 = np.sqrt(np.maximum(self.csq + 2.0 * cc * co1, 0.0))
-            L2 = np.sqrt(np.maximum(self.csq + 2.0 * cc * co2, 0.0))
+            dsq = self.dsq
+            L1 = np.sqrt(dsq + 4.0 * cc * u1 * u1)
+            L2 = np.sqrt(dsq + 4.0 * cc * u2 * u2)
             with np.errstate(divide="ignore", invalid="ignore"):
-                g1 = cc * s1 / L1
-                g2 = cc * s2 / L2
-                t1 = r1 * cc * s1 * s1 / L1**3 - (1.0 - r1 / L1) * co1
-                t2 = r2 * cc * s2 * s2 / L2**3 - (1.0 - r2 / L2) * co2
+                g1 = 2.0 * cc * u1 * w1 / L1
+                g2 = 2.0 * cc * u2 * w2 / L2
+                t1 = -co1 + r1 * (dsq * co1 + 4.0 * cc * u1**4) / L1**3
+                t2 = -co2 + r2 * (dsq * co2 + 4.0 * cc * u2**4) / L2**3
                 K = cc * (k1 * t1 + k2 * t2)
             if self.any_equal:
-                e1, e2, Ke = self._equal_terms(th1, th2, co1, co2)
+                e1, e2, Ke = self._equal_terms(u1, u2, w1, w2, co1, co2)
                 g1 = np.where(self.equal, e1, g1)
                 g2 = np.where(self.equal, e2, g2)
                 K = np.where(self.equal, Ke, K)
@@ -174,15 +219,12 @@ class _Potential:
         self._cache[key] = (g, H)
         return g, H
 
-    def _equal_terms(self, th1, th2, co1, co2):
+    def _equal_terms(self, u1, u2, w1, w2, co1, co2):
+        # equal triangles: L_i = 2 c u_i, c^2 sin(theta_i) / L_i = c w_i, and the stiffness
+        # term r_i c^2 (4 c^2 u_i^4) / (2 c u_i)^3 = r_i c u_i / 2
         c, cc, k1, k2, r1, r2 = self.c, self.cc, self.k1, self.k2, self.r1, self.r2
-        h1, h2 = 0.5 * th1, 0.5 * th2
-        g1, g2 = c * np.sin(h1), c * np.sin(h2)
-        K = -(
-            k1 * (cc * co1 - 0.5 * r1 * c * np.cos(h1))
-            + k2 * (cc * co2 - 0.5 * r2 * c * np.cos(h2))
-        )
-        return g1, g2, K
+        K = -(k1 * (cc * co1 - 0.5 * r1 * c * u1) + k2 * (cc * co2 - 0.5 * r2 * c * u2))
+        return c * w1, c * w2, K
 
     def grad(self, q):
         return self._eval(q)[0]
@@ -216,22 +258,42 @@ def _validate(arm, rest_lengths, force, q_start):
     q = arm.straight_pose() if q_start is None else arm.check_q("q_start", q_start)
     if q.shape != (arm.n,):
         raise invalid(f"q_start must have shape ({arm.n},), got shape {q.shape}")
+    # magnitudes relative to the arm's own scales (docs/conventions.md, accepted ranges),
+    # before any computation: outside them the model means nothing and the flow can hang
+    check_magnitude("rest_lengths", r, arm.length_scale, "b")
+    # |F| by hypot, which does not overflow for |F| near 1e200 as a sum of squares does (the
+    # message is the same as check_magnitude's own for norm_axis=-1)
+    check_magnitude("|force|", float(np.hypot(F[0], F[1])), arm.force_scale, "k b", allow_zero=True)
     return r, F, np.array(q, dtype=float)
 
 
-def _result(arm, pot, q, nit, status=OK, message=""):
+@dataclass(frozen=True)
+class _End:
+    """Where one release ends, in the potential's own units (internal)."""
+
+    q: np.ndarray
+    nit: int
+    status: str
+    message: str
+
+
+def _result(arm, pot, end, falls_to=()):
+    """The SimulationResult of an end point, eigenvalues and gradient back in units of k b^2."""
+    q = end.q
     g = pot.grad(q)
     w = np.linalg.eigvalsh(pot.hess(q))
+    unit = arm.energy_scale
     return SimulationResult(
         q=q.copy(),
         endpoint=kinematics.endpoint(arm, q),
         stable=bool(w[0] > 0.0),
-        hessian_eigenvalues=w,
-        gradient_norm=float(np.linalg.norm(g)),
-        nit=int(nit),
-        success=status == OK,
-        status=status,
-        message=message,
+        hessian_eigenvalues=w * unit,
+        gradient_norm=float(np.linalg.norm(g)) * unit,
+        nit=int(end.nit),
+        success=end.status == OK,
+        status=end.status,
+        message=end.message,
+        falls_to=tuple(falls_to),
     )
 
 
@@ -298,75 +360,113 @@ def _newton_polish(pot, q, g_abs, lim, *, require_convex, free=None):
     return q, it, gn <= g_abs
 
 
-def simulate(
-    arm: Manipulator, rest_lengths, force=(0.0, 0.0), q_start=None, *, gtol: float = 1e-10
-):
-    """Release the chain from ``q_start`` and return the equilibrium it settles into.
+_SOLVERS = {"LSODA": LSODA, "BDF": BDF}
 
-    Parameters
-    ----------
-    arm : Manipulator
-        Its segment count n must match ``rest_lengths``.
-    rest_lengths : array_like, shape (n, 2)
-        ``(L_i1^0, L_i2^0)`` of every segment; finite and positive.
-    force : array_like, shape (2,)
-        End-point force ``(Fx, Fy)``.
-    q_start : array_like, shape (n,), optional
-        Release configuration (rad); default the straight pose.
-    gtol : float
-        Convergence tolerance on ``|grad V|`` in units of ``k b^2`` of the first segment
-        (``k = (k1 + k2) / 2``, ``b = b1``). The Newton polish goes on to rounding level.
 
-    Returns
-    -------
-    SimulationResult
+def _crossed(g_old, g_new, direction):
+    # solve_ivp's rule (scipy.integrate._ivp.ivp.find_active_events)
+    if direction < 0:
+        return g_old >= 0.0 and g_new <= 0.0
+    return g_old <= 0.0 and g_new >= 0.0
 
-    Raises
-    ------
-    DualTriangleError
-        ``invalid_parameters`` for a bad shape, non-finite values or non-positive rest
-        lengths.
 
-    Notes
-    -----
-    The joint limits are stops, one-sided contacts: a joint whose flow reaches
-    ``|q_i| = q_lim_i`` is held there while the potential pushes it outwards and released as
-    soon as it pulls it back inside (so a chain whose equilibrium lies just inside a limit,
-    as the redundancy resolution's limit points do, touches the stop and settles on it). A
-    chain that comes to rest against a stop (the projected gradient below the tolerance,
-    the stop still pressed) is ``joint_limits``, with q at the stop.
+def _event_root(ev, sol, t_old, t_new, g_a, g_b):
+    """Root of ``ev(t, sol(t))`` in ``[t_old, t_new]``, bracketed by construction.
+
+    The ends take the values ``g_a``, ``g_b`` computed on the step's own states, which
+    detected the crossing; the interior is evaluated on the dense output.
     """
-    r, F, q = _validate(arm, rest_lengths, force, q_start)
-    gtol = check_positive_finite("gtol", gtol)
-    s0 = arm.segments[0]
-    unit = 0.5 * (s0.k1 + s0.k2) * s0.b1**2  # k b^2
-    g_abs = gtol * unit
+
+    def f(t):
+        if t == t_old:
+            return g_a
+        if t == t_new:
+            return g_b
+        return float(ev(t, sol(t)))
+
+    return brentq(f, t_old, t_new, xtol=4 * _EPS, rtol=4 * _EPS)
+
+
+def _flow_leg(rhs, jac, t0, y0, events, method):
+    """Integrate the flow from (t0, y0) until the first terminal event or ``_T_MAX``.
+
+    The stepping loop of :func:`scipy.integrate.solve_ivp`, written out so that (i) the event
+    roots are always bracketed: the sign change is detected on the step's own end states and
+    those same values are the ends of the root search on the dense output in between (with
+    solve_ivp the dense output and the step can disagree in the last bit at the ends, and the
+    root search then failed with "f(a) and f(b) must have different signs"); (ii) every
+    warning of the integrator (LSODA's "repeated convergence failures", a RuntimeWarning)
+    is recorded instead of reaching the user and turned into a failed leg.
+
+    Returns ``(kind, t, y, k, steps, message)``: kind ``"event"`` (event k at t, y),
+    ``"finished"`` (reached ``_T_MAX``) or ``"failed"`` (message says why).
+    """
+    steps = 0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with np.errstate(all="warn"):
+            solver = _SOLVERS[method](rhs, t0, y0, _T_MAX, rtol=_RTOL, atol=_ATOL, jac=jac)
+            t_old, y_old = t0, np.array(y0, dtype=float)
+            g_old = [float(ev(t_old, y_old)) for ev in events]
+            while True:
+                msg = solver.step()
+                if caught or solver.status == "failed":
+                    why = "; ".join(str(w.message) for w in caught)
+                    parts = [p for p in (msg, why) if p]
+                    text = "; ".join(parts) if parts else "the integrator failed"
+                    return "failed", t_old, y_old, -1, steps, f"{method}: {text}"
+                steps += 1
+                t_new, y_new = float(solver.t), solver.y.copy()
+                g_new = [float(ev(t_new, y_new)) for ev in events]
+                hits = [
+                    k for k, ev in enumerate(events) if _crossed(g_old[k], g_new[k], ev.direction)
+                ]
+                if hits:
+                    sol = solver.dense_output()
+                    best = None
+                    for k in hits:
+                        root = _event_root(events[k], sol, t_old, t_new, g_old[k], g_new[k])
+                        if best is None or root < best[0]:
+                            best = (root, k)
+                    root, k = best
+                    if root == t_new:
+                        y_root = y_new
+                    elif root == t_old:
+                        y_root = y_old
+                    else:
+                        y_root = np.asarray(sol(root), dtype=float)
+                    if caught:  # a warning of the dense output or the event functions
+                        continue_text = "; ".join(str(w.message) for w in caught)
+                        return "failed", t_old, y_old, -1, steps, f"{method}: {continue_text}"
+                    return "event", root, y_root.copy(), k, steps, ""
+                if solver.status == "finished":
+                    return "finished", t_new, y_new, -1, steps, ""
+                t_old, y_old, g_old = t_new, y_new, g_new
+
+
+def _release(arm, pot, q, gtol):
+    """The flow from q to where the chain settles (dimensionless units), as an :class:`_End`."""
+    # the tolerance, unless the gradient's own rounding is larger (rest lengths >~ 1e4 b)
+    g_abs = max(gtol, pot.gradient_floor)
     lim = arm.joint_limits
     n = arm.n
-    pot = _Potential(arm, r, F)
 
     if not np.all(np.abs(q) < lim):
-        return _result(
-            arm,
-            pot,
-            q,
-            0,
-            "joint_limits",
-            "released at or beyond the limits: " + _limit_message(arm, q),
+        return _End(
+            q, 0, "joint_limits", "released at or beyond the limits: " + _limit_message(arm, q)
         )
 
     nit = 0
     # Released exactly at an equilibrium: it stays there (whatever its stability).
     if np.linalg.norm(pot.grad(q)) <= g_abs:
-        return _result(arm, pot, q, nit)
+        return _End(q, nit, OK, "")
 
-    g_settle = _SETTLE_GRADIENT * unit
+    g_settle = _SETTLE_GRADIENT
     t = 0.0
     # joints resting against a stop (held at side * q_lim) and the side of their stop
     active = np.zeros(n, dtype=bool)
     side = np.zeros(n)
-    g_release = [0.1 * g_abs]  # doubled if an event root ever fails to bracket (see below)
-    method = _METHOD
+    g_release = 0.1 * g_abs
 
     # (the common case, no joint at a stop, takes the plain paths: these run at every step)
     def proj_grad(y):
@@ -384,15 +484,13 @@ def simulate(
             return np.inf
         return float(np.linalg.eigvalsh(pot.hess(y)[np.ix_(free, free)])[0])
 
-    # time in units of the damping over k b^2 (the potential's own scale), so that the flow, its
-    # time limit and the integrator tolerances do not depend on the units of k and b
-    inv_unit = 1.0 / unit
-
+    # V in units of k b^2 and time in units of the damping over k b^2: the flow, its time limit
+    # and the integrator tolerances do not depend on the units of k and b
     def rhs(_t, y):
-        return -inv_unit * proj_grad(y)
+        return -proj_grad(y)
 
     def jac(_t, y):
-        J = -inv_unit * pot.hess(y)
+        J = -pot.hess(y)
         if active.any():
             J[active, :] = 0.0
             J[:, active] = 0.0
@@ -402,7 +500,7 @@ def simulate(
         free = ~active
         return float(np.min(lim[free] - np.abs(y[free]))) if free.any() else 1.0
 
-    ev_limit.terminal, ev_limit.direction = True, -1
+    ev_limit.direction = -1
 
     def ev_release(_t, y):
         # side * dV/dq_i < 0: the potential presses joint i into its stop; > 0: pulls it back.
@@ -411,26 +509,26 @@ def simulate(
         # ill-posed; such a chain is finished by the full Newton polish in finish()).
         if not active.any():
             return -1.0
-        return float(np.max(side[active] * pot.grad(y)[active])) - g_release[0]
+        return float(np.max(side[active] * pot.grad(y)[active])) - g_release
 
-    ev_release.terminal, ev_release.direction = True, 1
+    ev_release.direction = 1
 
     def ev_settle(_t, y):
         # negative only when the gradient is small AND the Hessian is positive definite
         return max(float(np.linalg.norm(proj_grad(y))) - g_settle, -free_lam_min(y))
 
-    ev_settle.terminal, ev_settle.direction = True, -1
+    ev_settle.direction = -1
 
     def ev_converged(_t, y):
         # the flow itself reaches the tolerance (e.g. along the stable manifold of a saddle, or
         # at a nearly degenerate minimum); half of it, since event roots are interpolated
         return float(np.linalg.norm(proj_grad(y))) - 0.5 * g_abs
 
-    ev_converged.terminal, ev_converged.direction = True, -1
+    ev_converged.direction = -1
 
     def release_pulled(y) -> bool:
         """Free the held joints the potential pulls back inside; True if any was freed."""
-        pulled = active & (side * pot.grad(y) > g_release[0])
+        pulled = active & (side * pot.grad(y) > g_release)
         active[pulled] = False
         return bool(pulled.any())
 
@@ -445,10 +543,10 @@ def simulate(
                 q_p, it2, ok = _newton_polish(pot, y, g_abs, lim, require_convex=False)
                 if ok and np.all(np.abs(q_p) < lim):
                     active[:] = False
-                    return _result(arm, pot, q_p, it + it2)
+                    return _End(q_p, it + it2, OK, "")
             joints = np.flatnonzero(active)
-            return _result(arm, pot, y, it, "joint_limits", _rest_message(arm, y, joints))
-        return _result(arm, pot, y, it)
+            return _End(y, it, "joint_limits", _rest_message(arm, y, joints))
+        return _End(y, it, OK, "")
 
     settling = True  # phase 1: flow until settled, then Newton; phase 2: flow to the tolerance
     for _round in range(_MAX_ROUNDS + 4 * n):
@@ -472,46 +570,21 @@ def simulate(
             + ((ev_release,) if active.any() else ())
             + ((ev_settle,) if settling else ())
         )
-        try:
-            sol = solve_ivp(
-                rhs,
-                (t, _T_MAX),
-                q,
-                method=method,
-                jac=jac,
-                rtol=_RTOL,
-                atol=_ATOL,
-                events=events,
-            )
-        except ValueError as exc:
-            if "different signs" not in str(exc):
-                raise
-            # an event function at rounding level of its threshold at a step boundary (the
-            # dense output and the step disagree in the last bit, and the root search finds no
-            # bracket): redo this leg with the release threshold moved off that level and the
-            # other stiff integrator
-            g_release[0] *= 2.0
-            method = "BDF"
+        kind, t_end, y_end, k, steps, why = _flow_leg(rhs, jac, t, q, events, _METHOD)
+        if kind == "failed":
+            # LSODA gave up on this leg (e.g. repeated convergence failures when the flow is
+            # extremely stiff): redo it with the other stiff integrator before reporting
+            nit += steps
+            kind, t_end, y_end, k, steps, why2 = _flow_leg(rhs, jac, t, q, events, "BDF")
+            why = f"{why}; {why2}" if kind == "failed" else why
+        nit += steps
+        if kind == "failed":
+            return _End(q, nit, "simulation_mismatch", f"the flow integrator failed: {why}")
+        t = t_end
+        q = np.array(y_end, dtype=float)
+        if kind == "finished":
             continue
-        method = _METHOD
-        nit += len(sol.t) - 1
-        if sol.status == -1:
-            return _result(
-                arm,
-                pot,
-                q,
-                nit,
-                "simulation_mismatch",
-                f"the flow integrator failed: {sol.message}",
-            )
-        t = float(sol.t[-1])
-        if sol.status != 1:
-            q = sol.y[:, -1].copy()
-            continue
-        # the earliest event ends this leg of the flow
-        k = min((float(te[0]), k) for k, te in enumerate(sol.t_events) if te.size)[1]
         hit = events[k]
-        q = sol.y_events[k][0].copy()
         if hit is ev_limit:
             # a free joint reached its stop: hold it there exactly
             free = ~active
@@ -540,13 +613,128 @@ def simulate(
         if free_lam_min(q) <= 0.0:
             settling = False  # the Hessian turned definite only at the event root
     gn = float(np.linalg.norm(proj_grad(q)))
-    if gn <= g_abs and not (active & (side * pot.grad(q) > g_release[0])).any():
+    if gn <= g_abs and not (active & (side * pot.grad(q) > g_release)).any():
         return finish(q, nit)
-    return _result(
-        arm,
-        pot,
+    return _End(
         q,
         nit,
         "simulation_mismatch",
-        f"the chain did not settle: |grad V| = {gn!r} > {g_abs!r} after flow time {t!r}",
+        f"the chain did not settle: |grad V| = {gn * arm.energy_scale!r} > "
+        f"{g_abs * arm.energy_scale!r} after flow time {t!r} (units of damping / (k b^2))",
     )
+
+
+def _is_minimum(pot, q):
+    return bool(np.linalg.eigvalsh(pot.hess(q))[0] > 0.0)
+
+
+def _falls_to(arm, pot, q_eq, gtol):
+    """Where the chain settles when it leaves the unstable equilibrium ``q_eq``.
+
+    Released from ``q_eq`` displaced by ``_FALL_DISPLACEMENT`` rad along each eigenvector of a
+    non-positive Hessian eigenvalue (as ``numpy.linalg.eigh`` returns them, both signs); a
+    release that ends on another equilibrium that is not a minimum is left the same way again,
+    until every branch ends at a minimum or elsewhere (at rest against a stop, or a failure,
+    reported with its status). Returns the distinct end points (within ``_SAME_POINT`` rad),
+    sorted by q lexicographically, as :class:`_End`.
+    """
+    lim = arm.joint_limits
+    ends: list[_End] = []
+    seen = [q_eq]  # unstable equilibria already left
+    todo = [q_eq]
+    releases = 0
+    while todo and releases < _MAX_FALL_RELEASES:
+        q0 = todo.pop(0)
+        w, V = np.linalg.eigh(pot.hess(q0))
+        for j in np.flatnonzero(w <= 0.0):
+            for sign in (1.0, -1.0):
+                if releases >= _MAX_FALL_RELEASES:
+                    break
+                releases += 1
+                start = q0 + sign * _FALL_DISPLACEMENT * V[:, j]
+                end = _release(arm, pot, start, gtol)
+                if end.status == OK and not _is_minimum(pot, end.q):
+                    if np.all(np.abs(end.q) < lim) and not any(
+                        np.max(np.abs(end.q - s)) <= _SAME_POINT for s in seen
+                    ):
+                        seen.append(end.q)
+                        todo.append(end.q)
+                    continue
+                if not any(np.max(np.abs(end.q - e.q)) <= _SAME_POINT for e in ends):
+                    ends.append(end)
+    ends.sort(key=lambda e: tuple(e.q.tolist()))
+    return ends
+
+
+def simulate(
+    arm: Manipulator, rest_lengths, force=(0.0, 0.0), q_start=None, *, gtol: float = 1e-10
+):
+    """Release the chain from ``q_start`` and return the equilibrium it settles into.
+
+    Parameters
+    ----------
+    arm : Manipulator
+        Its segment count n must match ``rest_lengths``.
+    rest_lengths : array_like, shape (n, 2)
+        ``(L_i1^0, L_i2^0)`` of every segment; finite, positive, and within ``1e-6 .. 1e6``
+        of ``b`` (``arm.length_scale``).
+    force : array_like, shape (2,)
+        End-point force ``(Fx, Fy)``; ``|F| / (k b)`` within ``1e-6 .. 1e6`` or exactly 0
+        (``arm.force_scale``).
+    q_start : array_like, shape (n,), optional
+        Release configuration (rad); default the straight pose.
+    gtol : float
+        Convergence tolerance on ``|grad V|`` in units of ``k b^2`` of the first segment
+        (``k = (k1 + k2) / 2``, ``b = b1``). The Newton polish goes on to rounding level.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for a bad shape, non-finite values, non-positive rest
+        lengths, or rest lengths or a force outside the accepted range (checked before any
+        computation).
+
+    Notes
+    -----
+    The joint limits are stops, one-sided contacts: a joint whose flow reaches
+    ``|q_i| = q_lim_i`` is held there while the potential pushes it outwards and released as
+    soon as it pulls it back inside (so a chain whose equilibrium lies just inside a limit,
+    as the redundancy resolution's limit points do, touches the stop and settles on it). A
+    chain that comes to rest against a stop (the projected gradient below the tolerance,
+    the stop still pressed) is ``joint_limits``, with q at the stop.
+
+    A chain that ends on an equilibrium whose Hessian is not positive definite (released
+    exactly on it, or on its stable manifold, e.g. on a symmetry axis) stays there and is
+    ``unstable_equilibrium`` (success False), with q, the end-point and the eigenvalues of that
+    point; ``falls_to`` holds the distinct points (within 1e-9 rad) where it settles when it
+    leaves: released from it displaced by 1e-6 rad along each eigenvector of a non-positive
+    eigenvalue (both signs), and again from any release that ends on another equilibrium that
+    is not a minimum, until every branch ends at a minimum (or at rest against a stop,
+    ``joint_limits``); sorted by q lexicographically, each with an empty ``falls_to``.
+
+    Everything is computed in the arm's own units (V over ``k b^2``, lengths over b), so the
+    same q comes out for any consistent units.
+    """
+    r, F, q = _validate(arm, rest_lengths, force, q_start)
+    gtol = check_positive_finite("gtol", gtol)
+    pot = _Potential(arm, r, F)
+    end = _release(arm, pot, q, gtol)
+    if end.status != OK or _is_minimum(pot, end.q):
+        return _result(arm, pot, end)
+    # an equilibrium that is not a minimum: say so, and where the chain goes when it leaves
+    falls = [_result(arm, pot, e) for e in _falls_to(arm, pot, end.q, gtol)]
+    w0 = float(np.linalg.eigvalsh(pot.hess(end.q))[0]) * arm.energy_scale
+    where = "; ".join(
+        f"q = {f.q.tolist()!r} rad ({f.status}{', stable' if f.stable else ''})" for f in falls
+    )
+    message = (
+        f"the chain comes to rest on an equilibrium that is not a minimum: q = "
+        f"{end.q.tolist()!r} rad, smallest Hessian eigenvalue {w0!r} <= 0; released from it "
+        f"{_FALL_DISPLACEMENT:g} rad along each eigenvector of a non-positive eigenvalue it "
+        f"settles at {len(falls)} point{'s' if len(falls) != 1 else ''}: {where}"
+    )
+    return _result(arm, pot, _End(end.q, end.nit, "unstable_equilibrium", message), falls_to=falls)
