@@ -404,7 +404,9 @@ def _flow_leg(rhs, jac, t0, y0, events, method):
     steps = 0
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        with np.errstate(all="warn"):
+        # floating-point trouble becomes a recorded warning (underflow is harmless: BDF steps
+        # with nextafter)
+        with np.errstate(divide="warn", over="warn", invalid="warn", under="ignore"):
             solver = _SOLVERS[method](rhs, t0, y0, _T_MAX, rtol=_RTOL, atol=_ATOL, jac=jac)
             t_old, y_old = t0, np.array(y0, dtype=float)
             g_old = [float(ev(t_old, y_old)) for ev in events]
