@@ -429,3 +429,14 @@ def test_event_roots_are_bracketed_by_the_step_values():
 
     root = statics._event_root(ev, sol, 0.0, 1.0, 1.0, -1e-16)  # ... but the step value did
     assert 0.0 <= root <= 1.0
+
+
+def test_a_capped_search_of_falls_to_says_it_may_be_incomplete(monkeypatch):
+    # the example needs 4 + 4 x 2 = 12 releases; capped at 3 it must say so
+    arm = Manipulator.symmetric(3, a=0.5)
+    full = simulate(arm, np.full((3, 2), 0.7), (0.0, 0.0), (0.01, 0.0, 0.0))
+    assert "incomplete" not in full.message
+    monkeypatch.setattr(statics, "_MAX_FALL_RELEASES", 3)
+    res = simulate(arm, np.full((3, 2), 0.7), (0.0, 0.0), (0.01, 0.0, 0.0))
+    assert res.status == "unstable_equilibrium" and "may be incomplete" in res.message
+    assert len(res.falls_to) < len(full.falls_to)

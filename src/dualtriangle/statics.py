@@ -638,19 +638,23 @@ def _falls_to(arm, pot, q_eq, gtol):
     release that ends on another equilibrium that is not a minimum is left the same way again,
     until every branch ends at a minimum or elsewhere (at rest against a stop, or a failure,
     reported with its status). Returns the distinct end points (within ``_SAME_POINT`` rad),
-    sorted by q lexicographically, as :class:`_End`.
+    sorted by q lexicographically, as :class:`_End`, and whether every branch was followed
+    (False after ``_MAX_FALL_RELEASES`` releases: a chain of many joints all on symmetry axes
+    has ~3^n such points).
     """
     lim = arm.joint_limits
     ends: list[_End] = []
     seen = [q_eq]  # unstable equilibria already left
     todo = [q_eq]
     releases = 0
+    truncated = False
     while todo and releases < _MAX_FALL_RELEASES:
         q0 = todo.pop(0)
         w, V = np.linalg.eigh(pot.hess(q0))
         for j in np.flatnonzero(w <= 0.0):
             for sign in (1.0, -1.0):
                 if releases >= _MAX_FALL_RELEASES:
+                    truncated = True
                     break
                 releases += 1
                 start = q0 + sign * _FALL_DISPLACEMENT * V[:, j]
@@ -665,7 +669,7 @@ def _falls_to(arm, pot, q_eq, gtol):
                 if not any(np.max(np.abs(end.q - e.q)) <= _SAME_POINT for e in ends):
                     ends.append(end)
     ends.sort(key=lambda e: tuple(e.q.tolist()))
-    return ends
+    return ends, not (todo or truncated)
 
 
 def simulate(
@@ -728,10 +732,11 @@ def simulate(
     if end.status != OK or _is_minimum(pot, end.q):
         return _result(arm, pot, end)
     # an equilibrium that is not a minimum: say so, and where the chain goes when it leaves
-    falls = [_result(arm, pot, e) for e in _falls_to(arm, pot, end.q, gtol)]
+    ends, complete = _falls_to(arm, pot, end.q, gtol)
+    falls = [_result(arm, pot, e) for e in ends]
     w0 = float(np.linalg.eigvalsh(pot.hess(end.q))[0]) * arm.energy_scale
     where = "; ".join(
-        f"q = {f.q.tolist()!r} rad ({f.status}{', stable' if f.stable else ''})" for f in falls
+        f"q = {f.q.tolist()!r} rad ({'a minimum' if f.status == OK else f.status})" for f in falls
     )
     message = (
         f"the chain comes to rest on an equilibrium that is not a minimum: q = "
@@ -739,4 +744,6 @@ def simulate(
         f"{_FALL_DISPLACEMENT:g} rad along each eigenvector of a non-positive eigenvalue it "
         f"settles at {len(falls)} point{'s' if len(falls) != 1 else ''}: {where}"
     )
+    if not complete:
+        message += f" (stopped after {_MAX_FALL_RELEASES} releases: the list may be incomplete)"
     return _result(arm, pot, _End(end.q, end.nit, "unstable_equilibrium", message), falls_to=falls)
