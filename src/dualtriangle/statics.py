@@ -692,6 +692,9 @@ def simulate(
     gtol : float
         Convergence tolerance on ``|grad V|`` in units of ``k b^2`` of the first segment
         (``k = (k1 + k2) / 2``, ``b = b1``). The Newton polish goes on to rounding level.
+        Where the gradient's own rounding is larger (64 eps times the size of the spring
+        torque terms, ~1e-8 k b^2 for rest lengths of 1e6 b; ~1e-13 for ordinary arms) that
+        floor is the tolerance instead.
 
     Returns
     -------
