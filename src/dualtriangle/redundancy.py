@@ -22,12 +22,13 @@ is only approached at a limit, the returned point lies inside the limit by at mo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import OK, as_finite_array, invalid
-from .kinematics import endpoint, jacobian
+from .errors import OK, as_finite_array, check_magnitude, invalid
+from .kinematics import _wrap, endpoint, jacobian
 from .manipulator import Manipulator
 
 __all__ = [
@@ -82,6 +83,10 @@ class IKResult:
         (``"linearized"``: ``sum dq^2`` of its step); NaN where q is NaN.
     endpoint : ndarray, shape (..., 2)
         ``p(q)``; for ``"linearized"`` the point where the step lands (not the target).
+    target_error : float or ndarray, shape (...)
+        ``|p(q) - target|`` in the arm's length units: rounding level (about 1e-15 b) for the
+        exact objectives, how far the step lands from the target for ``"linearized"``
+        (eq. 16 is only a first-order step); NaN where there is no q.
     branch : ndarray of int, shape (...)
         n = 3: +1 when ``q3 >= 0``, -1 when ``q3 < 0``; 0 for other n and where q is NaN
         (JSON: null).
@@ -99,6 +104,7 @@ class IKResult:
     objective: str
     objective_value: np.ndarray
     endpoint: np.ndarray
+    target_error: np.ndarray | float
     branch: np.ndarray
     success: np.ndarray | bool
     status: np.ndarray | str
@@ -115,6 +121,21 @@ def _check_objective(objective) -> str:
     if not isinstance(objective, str) or objective not in OBJECTIVES:
         raise invalid(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
     return objective
+
+
+def _check_target(arm: Manipulator, target) -> np.ndarray:
+    """Finite points, shape (..., 2), with ``|target| / b`` in the accepted range or 0."""
+    T = as_finite_array("target", target, shape_tail=(2,))
+    check_magnitude("target", T, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
+    return T
+
+
+def _check_progress(progress):
+    if progress is not None and not callable(progress):
+        raise invalid(
+            f"progress must be None or a callable (i_start, n_starts, nit), got {progress!r}"
+        )
+    return progress
 
 
 def objective_value(objective: str, q, q0) -> np.ndarray:
@@ -191,9 +212,15 @@ def linearized_step(arm: Manipulator, q0, target) -> np.ndarray:
         NaN where ``J J^T`` is exactly singular (e.g. q0 = 0, or n = 1); use
         ``ik(..., objective="linearized")`` for a status (it also flags ill-conditioned
         ``J J^T``, cond > 1e12, as ``singular_jacobian``).
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters``: q0 or target non-finite or badly shaped, ``|target| / b``
+        outside the accepted range (docs/conventions.md) and not 0.
     """
     q0 = arm.check_q("q0", q0)
-    target = as_finite_array("target", target, shape_tail=(2,))
+    target = _check_target(arm, target)
     J = jacobian(arm, q0)
     inv, _ = _jjt_inverse(J)
     dp = target - endpoint(arm, q0)
@@ -226,11 +253,6 @@ def _half_angle(one_minus_c, one_plus_c):
     return 2.0 * np.arctan2(
         np.sqrt(np.maximum(one_minus_c, 0.0)), np.sqrt(np.maximum(one_plus_c, 0.0))
     )
-
-
-def _wrap(angle):
-    """Wrap to (-pi, pi] (as :func:`dualtriangle.kinematics.ik_given_q1`)."""
-    return np.pi - np.mod(np.pi - angle, _TWO_PI)
 
 
 @dataclass(frozen=True)
@@ -905,16 +927,22 @@ def _general_starts(arm, target, q0, qmax):
     return starts
 
 
-def _solve_general_one(arm, target, q0, objective, tol):
+def _solve_general_one(arm, target, q0, objective, tol, progress=None, first=0, total=None):
     """One target, n >= 4: best admissible local optimum of SLSQP from a fixed set of starts.
 
     min-norm is smooth; sum-abs becomes ``min sum z_i, z_i >= +-(q_i - q0_i)`` and max-abs
     ``min tau, tau >= +-(q_i - q0_i)`` (smooth, with linear inequalities).
+
+    ``progress(first + j, total, nit)`` is called after every SLSQP iteration of start j and
+    once more when that start ends (``nit`` counts the iterations of that start).
     """
     from scipy.optimize import minimize
 
     n = arm.n
     qmax = arm.joint_limits - LIMIT_MARGIN
+    starts = _general_starts(arm, target, q0, qmax)
+    if total is None:
+        total = len(starts)
     extra = {"min-norm": 0, "sum-abs": n, "max-abs": 1}[objective]
     bounds = [(-float(m), float(m)) for m in qmax] + [(0.0, None)] * extra
     if objective == "min-norm":
@@ -950,9 +978,18 @@ def _solve_general_one(arm, target, q0, objective, tol):
         return np.concatenate([jacobian(arm, x[:n]), np.zeros((2, extra))], axis=1)
 
     best = None
-    for st in _general_starts(arm, target, q0, qmax):
+    for j, st in enumerate(starts):
         a0 = np.abs(st - q0)
         x0 = np.r_[st, a0 if extra == n else a0[:extra] * 0.0 + a0.max()]
+        nit = [0]
+        callback = None
+        if progress is not None:
+            # an observer only: SLSQP's iterates do not depend on it
+
+            def callback(xk, _j=first + j, _nit=nit):
+                _nit[0] += 1
+                progress(_j, total, _nit[0])
+
         res = minimize(
             fun,
             x0,
@@ -961,7 +998,12 @@ def _solve_general_one(arm, target, q0, objective, tol):
             bounds=bounds,
             constraints=[{"type": "eq", "fun": cons, "jac": cons_jac}, *ineq],
             options={"maxiter": 300, "ftol": 1e-15},
+            callback=callback,
         )
+        if progress is not None:
+            progress(first + j, total, max(nit[0], int(res.nit)))
+        if not np.all(np.isfinite(res.x)):
+            continue  # nothing to polish (a partly NaN x would reach lstsq)
         q = _polish(arm, np.clip(res.x[:n], -qmax, qmax), target, qmax, 0.1 * tol)
         if np.hypot(*(endpoint(arm, q) - target)) > tol or not arm.within_limits(q):
             continue
@@ -971,13 +1013,16 @@ def _solve_general_one(arm, target, q0, objective, tol):
     return best
 
 
-def _solve_general(arm, T, q0, objective, tol):
+def _solve_general(arm, T, q0, objective, tol, progress=None):
+    """n >= 4, one target after the other; ``progress`` counts the starts over the batch."""
     N = len(T)
     q = np.full((N, arm.n), np.nan)
     f = np.full(N, np.nan)
     found = np.zeros(N, dtype=bool)
+    # the number of starts does not depend on the target
+    m = len(_general_starts(arm, T[0], q0, arm.joint_limits - LIMIT_MARGIN)) if N else 0
     for i in range(N):
-        best = _solve_general_one(arm, T[i], q0, objective, tol)
+        best = _solve_general_one(arm, T[i], q0, objective, tol, progress, i * m, N * m)
         if best is not None:
             q[i], f[i], found[i] = best[0], best[1], True
     return q, f, found
@@ -992,7 +1037,13 @@ def _fmt(v) -> str:
 
 
 def ik(
-    arm: Manipulator, target, q0=None, objective: str = "min-norm", *, grid_points=None
+    arm: Manipulator,
+    target,
+    q0=None,
+    objective: str = "min-norm",
+    *,
+    grid_points=None,
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> IKResult:
     """Inverse kinematics with redundancy resolution from q0 to a target end-point.
 
@@ -1009,6 +1060,12 @@ def ik(
         n = 3 only (ignored otherwise): grid points per branch per arc of q1 (default
         :data:`DEFAULT_GRID_POINTS`, at least :data:`MIN_GRID_POINTS`). The optimum does not
         depend on it beyond rounding (see Notes).
+    progress : callable, optional
+        n >= 4 only (the multi-start SLSQP; never called for n <= 3 or ``"linearized"``):
+        ``progress(i_start, n_starts, nit)`` after every SLSQP iteration (``nit`` = iterations
+        so far in this start) and once more when the start ends. The starts are counted over
+        the whole batch: target j's are ``j m .. j m + m - 1`` of ``n_starts = N m``. An
+        exception it raises (e.g. KeyboardInterrupt) propagates and stops the solve.
 
     Returns
     -------
@@ -1018,7 +1075,8 @@ def ik(
     ------
     DualTriangleError
         ``invalid_parameters``: non-finite or badly shaped target / q0, q0 of the wrong length,
-        unknown objective, bad ``grid_points``.
+        ``|target| / b`` outside the accepted range (docs/conventions.md) and not 0, unknown
+        objective, bad ``grid_points``, ``progress`` neither callable nor None.
 
     Notes
     -----
@@ -1075,7 +1133,8 @@ def ik(
     if not isinstance(arm, Manipulator):
         raise invalid(f"arm must be a Manipulator, got {arm!r}")
     objective = _check_objective(objective)
-    T = as_finite_array("target", target, shape_tail=(2,))
+    T = _check_target(arm, target)
+    progress = _check_progress(progress)
     single = T.ndim == 1
     batch_shape = T.shape[:-1]
     T = T.reshape(-1, 2)
@@ -1140,7 +1199,7 @@ def ik(
             elif n == 3:
                 qq, ff, found = _solve_n3(arm, Tr, q0, objective, G)
             else:
-                qq, ff, found = _solve_general(arm, Tr, q0, objective, tol)
+                qq, ff, found = _solve_general(arm, Tr, q0, objective, tol, progress)
             q[idx] = qq
             f[idx] = ff
             status[idx[~found]] = "joint_limits"
@@ -1177,6 +1236,8 @@ def ik(
     q[~keep_q] = np.nan
     f[~keep_q] = np.nan
     ep = endpoint(arm, q)
+    # NaN where q is NaN; for "linearized" how far its step lands from the target
+    terr = np.hypot(ep[:, 0] - T[:, 0], ep[:, 1] - T[:, 1])
     if n == 3:
         branch = np.where(np.isnan(q[:, 2]), 0, np.where(q[:, 2] >= 0, 1, -1))
     else:
@@ -1188,6 +1249,7 @@ def ik(
             objective=objective,
             objective_value=float(f[0]),
             endpoint=ep[0],
+            target_error=float(terr[0]),
             branch=int(branch[0]),
             success=bool(success[0]),
             status=str(status[0]),
@@ -1200,6 +1262,7 @@ def ik(
         objective=objective,
         objective_value=f.reshape(batch_shape),
         endpoint=ep.reshape((*batch_shape, 2)),
+        target_error=terr.reshape(batch_shape),
         branch=branch.reshape(batch_shape),
         success=success.reshape(batch_shape),
         status=status.reshape(batch_shape),
