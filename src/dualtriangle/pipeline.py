@@ -1,4 +1,4 @@
-"""The control pipeline under load, confirmed by simulation, and paths (paper Sec. III, issue 4).
+"""The control pipeline under load, confirmed by simulation, and paths (paper Sec. III).
 
 :func:`solve` answers "put the end-point here, under this load: which spring rest lengths, and
 do they work?" in the paper's order (Sec. III, the loaded algorithm):
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import loads, statics
-from .errors import OK, as_finite_array, check_positive_finite, invalid
+from .errors import OK, as_finite_array, check_magnitude, check_positive_finite, invalid
 from .manipulator import Manipulator
-from .redundancy import IKResult, ik
+from .redundancy import OBJECTIVES, IKResult, ik
 from .segment import monotonicity_threshold, satisfies_monotonicity, stiffness
 
 __all__ = [
@@ -50,9 +50,6 @@ __all__ = [
     "solve",
     "solve_path",
 ]
-
-#: Redundancy-resolution objectives accepted by :func:`solve` (see :func:`redundancy.ik`).
-OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
 
 #: A simulated end-point farther than this from where the pipeline put it (in units of b of
 #: the first segment) is ``simulation_mismatch``.
@@ -103,6 +100,10 @@ class SolveResult:
         ``(L0 - Delta_i, L0 + Delta_i)`` for every segment.
     endpoint : ndarray, shape (..., 2)
         ``p(q)`` (for ``linearized``, where its step lands).
+    target_error : float or ndarray, shape (...)
+        ``|p(q) - target|`` in the arm's length units: rounding level (about 1e-15 b) for the
+        exact objectives, how far the step lands from the target for ``linearized`` (which
+        is still ``ok``: eq. 16 is the paper's method). NaN where there is no q.
     stable : bool or ndarray of bool
         Hessian of the total potential positive definite (False where not evaluated).
     hessian_eigenvalues : ndarray, shape (..., n)
@@ -134,6 +135,7 @@ class SolveResult:
     delta: np.ndarray
     rest_lengths: np.ndarray
     endpoint: np.ndarray
+    target_error: object
     stable: object
     hessian_eigenvalues: np.ndarray
     load_margin: object
@@ -170,22 +172,25 @@ def _check_q0(arm, q0):
     return q
 
 
-def _check_targets(target):
+def _check_targets(arm, target):
     t = as_finite_array("target", target, shape_tail=(2,))
     if t.ndim > 2:
         raise invalid(f"target must have shape (2,) or (N, 2), got shape {t.shape}")
+    check_magnitude("target", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
     return t
 
 
-def _check_force(force, batch_shape):
+def _check_force(arm, force, batch_shape):
     F = as_finite_array("force", force, shape_tail=(2,))
     try:
-        return np.broadcast_to(F, (*batch_shape, 2)).copy()
+        F = np.broadcast_to(F, (*batch_shape, 2)).copy()
     except ValueError:
         raise invalid(
             f"force must have shape (2,) or one force per target {(*batch_shape, 2)}, "
             f"got shape {F.shape}"
         ) from None
+    check_magnitude("force", F, arm.force_scale, "k b", allow_zero=True, norm_axis=-1)
+    return F
 
 
 # --------------------------------------------------------------------------------------
@@ -225,8 +230,9 @@ def solve(
     Raises
     ------
     DualTriangleError
-        ``invalid_parameters`` for bad input (non-finite or ill-shaped target, force or q0, an
-        unknown objective).
+        ``invalid_parameters`` for bad input, found before any computation: non-finite or
+        ill-shaped target, force or q0, ``|target| / b`` or ``|F| / (k b)`` outside the
+        accepted range (docs/conventions.md) and not 0, an unknown objective.
 
     Notes
     -----
@@ -237,11 +243,11 @@ def solve(
     _check_objective(objective)
     if not isinstance(simulate, (bool, np.bool_)):
         raise invalid(f"simulate must be True or False, got {simulate!r}")
-    t = _check_targets(target)
+    t = _check_targets(arm, target)
     single = t.ndim == 1
     T = t.reshape(-1, 2)
     N, n = T.shape[0], arm.n
-    F = _check_force(force, t.shape[:-1]).reshape(N, 2)
+    F = _check_force(arm, force, t.shape[:-1]).reshape(N, 2)
     q0 = _check_q0(arm, q0)
 
     nan_n = np.full((N, n), np.nan)
@@ -364,6 +370,9 @@ def solve(
                     + ("" if sim.stable else " (unstable)")
                 )
 
+    # where q puts the end-point vs the target (NaN without q): the target for the exact
+    # objectives, for ``linearized`` how far eq. (16)'s first-order step lands from it
+    terr = np.hypot(p[:, 0] - T[:, 0], p[:, 1] - T[:, 1])
     success = status == OK
     first = np.flatnonzero(~success)
     if single:
@@ -378,6 +387,7 @@ def solve(
             delta=delta[0],
             rest_lengths=rest[0],
             endpoint=p[0],
+            target_error=float(terr[0]),
             stable=bool(stable[0]),
             hessian_eigenvalues=eig[0],
             load_margin=None if not math.isfinite(mg) else float(mg),
@@ -402,6 +412,7 @@ def solve(
         delta=delta,
         rest_lengths=rest,
         endpoint=p,
+        target_error=terr,
         stable=stable,
         hessian_eigenvalues=eig,
         load_margin=margin,
@@ -515,6 +526,10 @@ class PathResult:
     q, tau, delta : ndarray, shape (N, n)
     rest_lengths : ndarray, shape (N, n, 2)
     endpoint : ndarray, shape (N, 2)
+        Where each waypoint's q puts the end-point (NaN without q).
+    target_error : ndarray, shape (N,)
+        ``|endpoint - target|`` in the arm's length units (as :attr:`SolveResult.target_error`;
+        NaN without q).
     stable : ndarray of bool, shape (N,)
     hessian_eigenvalues : ndarray, shape (N, n)
     load_margin : ndarray, shape (N,)
@@ -542,6 +557,7 @@ class PathResult:
     delta: np.ndarray
     rest_lengths: np.ndarray
     endpoint: np.ndarray
+    target_error: np.ndarray
     stable: np.ndarray
     hessian_eigenvalues: np.ndarray
     load_margin: np.ndarray
@@ -586,6 +602,7 @@ def solve_path(
     objective: str = "min-norm",
     simulate: bool = True,
     progress: Callable[[int, int], None] | bool | None = None,
+    on_waypoint: Callable[[int, SolveResult], None] | None = None,
 ) -> PathResult:
     """Solve a sequence of targets, each from the previous waypoint's configuration.
 
@@ -606,19 +623,37 @@ def solve_path(
     progress : callable, True or None
         ``progress(i, n)`` is called after waypoint i (0-based) of n; True shows a tqdm bar if
         tqdm is installed (it is optional) and nothing otherwise.
+    on_waypoint : callable, optional
+        ``on_waypoint(k, sol)`` is called with waypoint k's :class:`SolveResult` right after it
+        is solved, before the next one (and before ``progress``), e.g. to write a CSV row by
+        row. An exception it raises (or a KeyboardInterrupt while it runs) propagates
+        unchanged and stops the path.
 
     Returns
     -------
     PathResult
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for bad input, found before any waypoint is solved: as
+        :func:`solve` (``|targets| / b`` and ``|F| / (k b)`` in the accepted range or 0),
+        ``progress`` or ``on_waypoint`` of the wrong kind.
     """
     _check_arm(arm)
     _check_objective(objective)
     t = as_finite_array("targets", targets, shape_tail=(2,))
     if t.ndim != 2:
         raise invalid(f"targets must have shape (N, 2), got shape {t.shape}")
+    check_magnitude("targets", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
     N, n = t.shape[0], arm.n
-    F = _check_force(force, (N,))
+    F = _check_force(arm, force, (N,))
     q_prev = _check_q0(arm, q0)
+    if on_waypoint is not None and not callable(on_waypoint):
+        raise invalid(f"on_waypoint must be None or a callable (k, sol), got {on_waypoint!r}")
+    # checked here, not by the first solve, so that nothing runs on bad input
+    if not isinstance(simulate, (bool, np.bool_)):
+        raise invalid(f"simulate must be True or False, got {simulate!r}")
     cb, bar = _progress_callback(progress, N)
 
     rows = []
@@ -630,6 +665,8 @@ def solve_path(
             rows.append(sol)
             if sol.success:
                 q_prev = np.asarray(sol.q, dtype=float)
+            if on_waypoint is not None:
+                on_waypoint(k, sol)
             if cb is not None:
                 cb(k, N)
     finally:
@@ -664,6 +701,7 @@ def solve_path(
         delta=stack("delta", (N, n)),
         rest_lengths=stack("rest_lengths", (N, n, 2)),
         endpoint=stack("endpoint", (N, 2)),
+        target_error=np.array([r.target_error for r in rows], dtype=float).reshape(N),
         stable=np.array([r.stable for r in rows], dtype=bool),
         hessian_eigenvalues=stack("hessian_eigenvalues", (N, n)),
         load_margin=np.array([np.nan if r.load_margin is None else r.load_margin for r in rows]),
