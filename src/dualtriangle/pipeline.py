@@ -312,8 +312,11 @@ def solve(
     if np.any(ok):
         # 2) joint torques; 3) control inputs with m_ext = tau_i
         qo, Fo = q[ok], F[ok]
-        tau[ok] = loads.joint_torques(arm, qo, Fo)
-        ci = loads.control_inputs(arm, qo, tau[ok])
+        # numerical trouble inside (e.g. a spring length that rounds to 0 next to a joint
+        # limit) must end as a status below, not as a warning or as a NaN reported "ok"
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            tau[ok] = loads.joint_torques(arm, qo, Fo)
+            ci = loads.control_inputs(arm, qo, tau[ok])
         delta[ok] = ci.delta
         rest[ok] = ci.rest_lengths
         ci_status = np.asarray(ci.status, dtype=object).reshape(-1)
@@ -323,13 +326,29 @@ def solve(
             status[i] = str(ci_status[j])
             messages[i] = _control_message(arm, ci.segment_status[j], qo[j], tau[i], rest[i])
         ok = status == OK
+        finite = np.all(np.isfinite(tau), axis=1) & np.all(np.isfinite(rest), axis=(1, 2))
+        ok = fail(
+            ok & ~finite, "singular_control", lambda i: _nonfinite_message(q[i], tau[i], rest[i])
+        )
 
     if np.any(ok):
         # whole-chain stability (the Hessian of the total potential, not the segments alone)
-        H = loads.potential_hessian(arm, q[ok], rest[ok], F[ok])
-        w = loads.hessian_eigenvalues(H)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            try:
+                w = loads.hessian_eigenvalues(loads.potential_hessian(arm, q[ok], rest[ok], F[ok]))
+            except np.linalg.LinAlgError:
+                w = np.full((int(ok.sum()), n), np.nan)
         eig[ok] = w
         stable[ok] = w[:, 0] > 0.0
+        ok = fail(
+            ok & ~np.all(np.isfinite(eig), axis=1),
+            "unstable_configuration",
+            lambda i: (
+                f"the Hessian of the loaded chain at q = {q[i].tolist()!r} (force "
+                f"{F[i].tolist()!r}) could not be evaluated to finite eigenvalues "
+                f"{eig[i].tolist()!r}: stability is not confirmed"
+            ),
+        )
         ok = fail(
             ok & ~stable,
             "unstable_configuration",
@@ -340,8 +359,16 @@ def solve(
         )
 
     if np.any(ok):
-        m = loads.load_margin(arm, q[ok], F[ok])
-        margin[ok] = m
+        # an optional figure: where it cannot be evaluated it stays NaN ("not evaluated")
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            try:
+                margin[ok] = loads.load_margin(arm, q[ok], F[ok])
+            except np.linalg.LinAlgError:
+                for i in np.flatnonzero(ok):
+                    try:
+                        margin[i] = loads.load_margin(arm, q[i], F[i])
+                    except np.linalg.LinAlgError:
+                        margin[i] = np.nan
 
     # simulation check, released from q0 with the computed rest lengths and force
     if simulate and np.any(ok):
@@ -349,7 +376,13 @@ def solve(
         # the reference is the target, or for the linearised step where that step lands
         ref = p if objective == "linearized" else T
         for i in np.flatnonzero(ok):
-            sim = statics.simulate(arm, rest[i], F[i], q0)
+            try:
+                with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                    sim = statics.simulate(arm, rest[i], F[i], q0)
+            except np.linalg.LinAlgError as e:
+                status[i] = "simulation_mismatch"
+                messages[i] = f"the simulator released from q0 failed ({e}): solution not confirmed"
+                continue
             ran_sim[i] = True
             sim_q[i] = sim.q
             sim_p[i] = sim.endpoint
@@ -441,6 +474,17 @@ def _eq2_message(arm, i):
     K0 = float(stiffness(s, 0.0, s.rest_lengths_nominal))
     return head + (
         f"its stiffness at q = 0 with both rest lengths L0 = {float(s.L0)!r} is K = {K0!r} <= 0"
+    )
+
+
+def _nonfinite_message(q, tau, rest):
+    """A control input that is not a finite number (the control law broke down numerically)."""
+    bad = ~(np.isfinite(tau) & np.all(np.isfinite(rest), axis=-1))
+    i = int(np.argmax(bad))
+    return (
+        f"segment {i + 1}: the control law gives no finite Delta at q = {float(q[i])!r} rad "
+        f"(tau = {float(tau[i])!r}, rest lengths {rest[i].tolist()!r}): Delta cannot be "
+        "computed there"
     )
 
 
