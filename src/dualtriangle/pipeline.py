@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import loads, statics
-from .errors import OK, as_finite_array, check_magnitude, check_positive_finite, invalid
+from .errors import OK, as_finite_array, check_positive_finite, invalid
 from .manipulator import Manipulator
-from .redundancy import OBJECTIVES, IKResult, ik
+from .redundancy import OBJECTIVES, IKResult, _check_norm, ik
 from .segment import monotonicity_threshold, satisfies_monotonicity, stiffness
 
 __all__ = [
@@ -176,7 +176,7 @@ def _check_targets(arm, target):
     t = as_finite_array("target", target, shape_tail=(2,))
     if t.ndim > 2:
         raise invalid(f"target must have shape (2,) or (N, 2), got shape {t.shape}")
-    check_magnitude("target", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
+    _check_norm("target", t, arm.length_scale, "b")
     return t
 
 
@@ -189,7 +189,7 @@ def _check_force(arm, force, batch_shape):
             f"force must have shape (2,) or one force per target {(*batch_shape, 2)}, "
             f"got shape {F.shape}"
         ) from None
-    check_magnitude("force", F, arm.force_scale, "k b", allow_zero=True, norm_axis=-1)
+    _check_norm("force", F, arm.force_scale, "k b")
     return F
 
 
@@ -689,7 +689,7 @@ def solve_path(
     t = as_finite_array("targets", targets, shape_tail=(2,))
     if t.ndim != 2:
         raise invalid(f"targets must have shape (N, 2), got shape {t.shape}")
-    check_magnitude("targets", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
+    _check_norm("targets", t, arm.length_scale, "b")
     N, n = t.shape[0], arm.n
     F = _check_force(arm, force, (N,))
     q_prev = _check_q0(arm, q0)

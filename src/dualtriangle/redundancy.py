@@ -123,10 +123,19 @@ def _check_objective(objective) -> str:
     return objective
 
 
+def _check_norm(name: str, v: np.ndarray, scale: float, scale_name: str) -> None:
+    """``|v| / scale`` in the accepted range or 0, for vectors of shape (..., 2).
+
+    The norm is taken with ``hypot``, which does not overflow where the squares would, so
+    the message shows the user's magnitude (1e300, not inf).
+    """
+    check_magnitude(f"|{name}|", np.hypot(v[..., 0], v[..., 1]), scale, scale_name, allow_zero=True)
+
+
 def _check_target(arm: Manipulator, target) -> np.ndarray:
     """Finite points, shape (..., 2), with ``|target| / b`` in the accepted range or 0."""
     T = as_finite_array("target", target, shape_tail=(2,))
-    check_magnitude("target", T, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
+    _check_norm("target", T, arm.length_scale, "b")
     return T
 
 
