@@ -73,7 +73,7 @@ def test_closed_loop_many_random_targets_and_loads():
     assert np.all(sol.stable[ok]) and np.all(sol.hessian_eigenvalues[ok, 0] > 0)
 
 
-# targets whose exact optimum puts joint 2 on its limit (1e-12 rad inside it): the flow from q0
+# targets whose exact optimum puts joint 2 on its limit (1e-14 rad inside it): the flow from q0
 # towards such an equilibrium grazes the stop; the simulator must hold the joint there and let
 # it go, not report the graze as the chain failing (it did: simulation_mismatch)
 AT_THE_LIMIT = [

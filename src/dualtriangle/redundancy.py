@@ -15,8 +15,9 @@ and are solved in closed form; n >= 4 uses multi-start SLSQP (a local optimum, t
 fixed set of starts).
 
 Admissible means ``|q_i| < q_lim_i`` for every joint (open set). Where the best admissible value
-is only approached at a limit, the returned point lies inside the limit by at most 1e-12 rad
-(in practice by about 1e-14 rad).
+is only approached at a limit, the returned point lies :data:`LIMIT_MARGIN` = 1e-14 rad inside
+the limit, up to the rounding of q (measured 0.93e-14 .. 1.11e-14 rad for n = 3 and n = 4).
+The solver guarantees are stated once in docs/conventions.md ("Solver guarantees").
 """
 
 from __future__ import annotations
@@ -45,7 +46,8 @@ OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
 
 #: Targets within this many units of b of the workspace boundary count as reachable.
 REACH_TOL = 1e-12
-#: Solutions at a joint limit are returned this far inside it (rad); must be < 1e-12. The
+#: Solutions at a joint limit are returned this far inside it (rad), up to the rounding of q;
+#: it must stay well below 1e-12 so that the value lost is below 1e-12 relative. The
 #: objective there is worse than its limit value by about LIMIT_MARGIN |df/dq_i| along the
 #: curve, which grows where the curve meets the limit at a grazing angle (with 1e-13 that
 #: cost up to 8e-12 relative); 1e-14 keeps it below 1e-12 and is still 5 times the rounding
@@ -1125,12 +1127,17 @@ def ik(
 
     Accuracy: ``q`` solves the problem exactly for a target within rounding (about 1e-16
     relative) of the given one. Where the optimum is ill-conditioned this is all that is
-    defined: within about 1e-6 b of the outer boundary the solution curve is a loop of size
-    ~ sqrt(reach - r), and the optimal value moves by up to ~1e6 times a change of the target
-    (measured: values differing by up to 1e-8 relative from an independent reference there,
-    both on the target to 1e-15 b). An optimum on a limit is returned LIMIT_MARGIN inside it,
-    which costs about LIMIT_MARGIN |df/dq_i| (below 1e-12 relative in the tests; more where
-    the curve meets the limit at a fold, q3 -> 0, where it grows like sqrt(LIMIT_MARGIN)).
+    defined: for a target ``eps = reach - r`` inside the outer boundary the solution curve is a
+    loop of size ~ sqrt(eps), and the relative change of the optimal value per change of the
+    target grows like ~(1 .. 2.5) / sqrt(eps b) (measured on the paper's arm: ~80 / b at
+    eps = 1e-3 b, ~2.5e3 / b at 1e-6 b, ~2e6 / b at 1e-12 b, the reach tolerance). So within
+    about 1e-6 b of the outer boundary the rounding of the target alone (~1e-16 relative)
+    moves the value by 1e-12 relative or more, ~1e-9 at the reach tolerance (measured there:
+    values differing by up to 1e-8 relative from an independent reference, both on the target
+    to 1e-15 b). An optimum on a limit is returned
+    LIMIT_MARGIN inside it, which costs about LIMIT_MARGIN |df/dq_i| (below 1e-12 relative in
+    the tests; more where the curve meets the limit at a fold, q3 -> 0, where it grows like
+    sqrt(LIMIT_MARGIN)).
 
     **n = 1, 2:** closed form (n = 2: the objective picks between the two elbow solutions,
     q2 >= 0 first on ties). **n >= 4:** SLSQP from a fixed set of starts (q0 and bent shapes
