@@ -22,7 +22,14 @@ Checks run in this order and the first that applies is reported: input validatio
 limits (``joint_limits``), reachability and limits (``unreachable`` / ``joint_limits`` from
 ``ik``), singular Jacobian (``singular_jacobian``, linearised step), rest lengths
 (``singular_control``, ``nonpositive_rest_length``), whole-chain stability
-(``unstable_configuration``), simulation (``simulation_mismatch``).
+(``unstable_configuration``), simulation (``simulation_mismatch``). Numerical breakdown inside a
+stage is that stage's status, never a warning or an exception: a control input that is not a
+finite number is ``singular_control``, a Hessian without finite eigenvalues
+``unstable_configuration``, a linear-algebra failure in the simulator ``simulation_mismatch``.
+
+Every result with a target carries ``target_error = |p(q) - target|``: rounding level for the
+exact objectives, how far the step lands for ``linearized`` (which stays ``ok``: it is the
+paper's method).
 """
 
 from __future__ import annotations
@@ -397,7 +404,8 @@ def solve(
                 messages[i] = (
                     f"released from q0 = {q0.tolist()!r} the chain settles at "
                     f"q = {sim.q.tolist()!r}, "
-                    f"end-point {sim.endpoint.tolist()!r}, {float(sim_err[i])!r} b from "
+                    f"end-point {sim.endpoint.tolist()!r}, {float(sim_err[i])!r} "
+                    f"({float(sim_err[i]) / b:.3g} b) from "
                     f"{'where the step lands' if objective == 'linearized' else 'the target'} "
                     f"(tolerance {SIMULATION_TOLERANCE * b!r}): another equilibrium"
                     + ("" if sim.stable else " (unstable)")
