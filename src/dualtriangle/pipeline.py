@@ -637,7 +637,7 @@ def _progress_callback(progress, total):
     if callable(progress):
         return progress, None
     if progress is True:
-        try:  # optional: tqdm is not a dependency
+        try:  # a core dependency; a broken install still solves the path, without a bar
             from tqdm import tqdm
         except ImportError:
             return None, None
@@ -673,8 +673,8 @@ def solve_path(
     objective : str
     simulate : bool
     progress : callable, True or None
-        ``progress(i, n)`` is called after waypoint i (0-based) of n; True shows a tqdm bar if
-        tqdm is installed (it is optional) and nothing otherwise.
+        ``progress(i, n)`` is called after waypoint i (0-based) of n; True shows a tqdm bar
+        (on stderr).
     on_waypoint : callable, optional
         ``on_waypoint(k, sol)`` is called with waypoint k's :class:`SolveResult` right after it
         is solved, before the next one (and before ``progress``), e.g. to write a CSV row by
