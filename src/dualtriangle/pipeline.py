@@ -1,4 +1,4 @@
-"""The control pipeline under load, confirmed by simulation, and paths (paper Sec. III, issue 4).
+"""The control pipeline under load, confirmed by simulation, and paths (paper Sec. III).
 
 :func:`solve` answers "put the end-point here, under this load: which spring rest lengths, and
 do they work?" in the paper's order (Sec. III, the loaded algorithm):
@@ -22,7 +22,14 @@ Checks run in this order and the first that applies is reported: input validatio
 limits (``joint_limits``), reachability and limits (``unreachable`` / ``joint_limits`` from
 ``ik``), singular Jacobian (``singular_jacobian``, linearised step), rest lengths
 (``singular_control``, ``nonpositive_rest_length``), whole-chain stability
-(``unstable_configuration``), simulation (``simulation_mismatch``).
+(``unstable_configuration``), simulation (``simulation_mismatch``). Numerical breakdown inside a
+stage is that stage's status, never a warning or an exception: a control input that is not a
+finite number is ``singular_control``, a Hessian without finite eigenvalues
+``unstable_configuration``, a linear-algebra failure in the simulator ``simulation_mismatch``.
+
+Every result with a target carries ``target_error = |p(q) - target|``: rounding level for the
+exact objectives, how far the step lands for ``linearized`` (which stays ``ok``: it is the
+paper's method).
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ import numpy as np
 from . import loads, statics
 from .errors import OK, as_finite_array, check_positive_finite, invalid
 from .manipulator import Manipulator
-from .redundancy import IKResult, ik
+from .redundancy import OBJECTIVES, IKResult, _check_norm, ik
 from .segment import monotonicity_threshold, satisfies_monotonicity, stiffness
 
 __all__ = [
@@ -50,9 +57,6 @@ __all__ = [
     "solve",
     "solve_path",
 ]
-
-#: Redundancy-resolution objectives accepted by :func:`solve` (see :func:`redundancy.ik`).
-OBJECTIVES = ("sum-abs", "max-abs", "min-norm", "linearized")
 
 #: A simulated end-point farther than this from where the pipeline put it (in units of b of
 #: the first segment) is ``simulation_mismatch``.
@@ -103,6 +107,10 @@ class SolveResult:
         ``(L0 - Delta_i, L0 + Delta_i)`` for every segment.
     endpoint : ndarray, shape (..., 2)
         ``p(q)`` (for ``linearized``, where its step lands).
+    target_error : float or ndarray, shape (...)
+        ``|p(q) - target|`` in the arm's length units: rounding level (about 1e-15 b) for the
+        exact objectives, how far the step lands from the target for ``linearized`` (which
+        is still ``ok``: eq. 16 is the paper's method). NaN where there is no q.
     stable : bool or ndarray of bool
         Hessian of the total potential positive definite (False where not evaluated).
     hessian_eigenvalues : ndarray, shape (..., n)
@@ -134,6 +142,7 @@ class SolveResult:
     delta: np.ndarray
     rest_lengths: np.ndarray
     endpoint: np.ndarray
+    target_error: object
     stable: object
     hessian_eigenvalues: np.ndarray
     load_margin: object
@@ -170,22 +179,25 @@ def _check_q0(arm, q0):
     return q
 
 
-def _check_targets(target):
+def _check_targets(arm, target):
     t = as_finite_array("target", target, shape_tail=(2,))
     if t.ndim > 2:
         raise invalid(f"target must have shape (2,) or (N, 2), got shape {t.shape}")
+    _check_norm("target", t, arm.length_scale, "b")
     return t
 
 
-def _check_force(force, batch_shape):
+def _check_force(arm, force, batch_shape):
     F = as_finite_array("force", force, shape_tail=(2,))
     try:
-        return np.broadcast_to(F, (*batch_shape, 2)).copy()
+        F = np.broadcast_to(F, (*batch_shape, 2)).copy()
     except ValueError:
         raise invalid(
             f"force must have shape (2,) or one force per target {(*batch_shape, 2)}, "
             f"got shape {F.shape}"
         ) from None
+    _check_norm("force", F, arm.force_scale, "k b")
+    return F
 
 
 # --------------------------------------------------------------------------------------
@@ -225,8 +237,9 @@ def solve(
     Raises
     ------
     DualTriangleError
-        ``invalid_parameters`` for bad input (non-finite or ill-shaped target, force or q0, an
-        unknown objective).
+        ``invalid_parameters`` for bad input, found before any computation: non-finite or
+        ill-shaped target, force or q0, ``|target| / b`` or ``|F| / (k b)`` outside the
+        accepted range (docs/conventions.md) and not 0, an unknown objective.
 
     Notes
     -----
@@ -237,11 +250,11 @@ def solve(
     _check_objective(objective)
     if not isinstance(simulate, (bool, np.bool_)):
         raise invalid(f"simulate must be True or False, got {simulate!r}")
-    t = _check_targets(target)
+    t = _check_targets(arm, target)
     single = t.ndim == 1
     T = t.reshape(-1, 2)
     N, n = T.shape[0], arm.n
-    F = _check_force(force, t.shape[:-1]).reshape(N, 2)
+    F = _check_force(arm, force, t.shape[:-1]).reshape(N, 2)
     q0 = _check_q0(arm, q0)
 
     nan_n = np.full((N, n), np.nan)
@@ -306,8 +319,11 @@ def solve(
     if np.any(ok):
         # 2) joint torques; 3) control inputs with m_ext = tau_i
         qo, Fo = q[ok], F[ok]
-        tau[ok] = loads.joint_torques(arm, qo, Fo)
-        ci = loads.control_inputs(arm, qo, tau[ok])
+        # numerical trouble inside (e.g. a spring length that rounds to 0 next to a joint
+        # limit) must end as a status below, not as a warning or as a NaN reported "ok"
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            tau[ok] = loads.joint_torques(arm, qo, Fo)
+            ci = loads.control_inputs(arm, qo, tau[ok])
         delta[ok] = ci.delta
         rest[ok] = ci.rest_lengths
         ci_status = np.asarray(ci.status, dtype=object).reshape(-1)
@@ -317,13 +333,29 @@ def solve(
             status[i] = str(ci_status[j])
             messages[i] = _control_message(arm, ci.segment_status[j], qo[j], tau[i], rest[i])
         ok = status == OK
+        finite = np.all(np.isfinite(tau), axis=1) & np.all(np.isfinite(rest), axis=(1, 2))
+        ok = fail(
+            ok & ~finite, "singular_control", lambda i: _nonfinite_message(q[i], tau[i], rest[i])
+        )
 
     if np.any(ok):
         # whole-chain stability (the Hessian of the total potential, not the segments alone)
-        H = loads.potential_hessian(arm, q[ok], rest[ok], F[ok])
-        w = loads.hessian_eigenvalues(H)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            try:
+                w = loads.hessian_eigenvalues(loads.potential_hessian(arm, q[ok], rest[ok], F[ok]))
+            except np.linalg.LinAlgError:
+                w = np.full((int(ok.sum()), n), np.nan)
         eig[ok] = w
         stable[ok] = w[:, 0] > 0.0
+        ok = fail(
+            ok & ~np.all(np.isfinite(eig), axis=1),
+            "unstable_configuration",
+            lambda i: (
+                f"the Hessian of the loaded chain at q = {q[i].tolist()!r} (force "
+                f"{F[i].tolist()!r}) could not be evaluated to finite eigenvalues "
+                f"{eig[i].tolist()!r}: stability is not confirmed"
+            ),
+        )
         ok = fail(
             ok & ~stable,
             "unstable_configuration",
@@ -334,8 +366,16 @@ def solve(
         )
 
     if np.any(ok):
-        m = loads.load_margin(arm, q[ok], F[ok])
-        margin[ok] = m
+        # an optional figure: where it cannot be evaluated it stays NaN ("not evaluated")
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            try:
+                margin[ok] = loads.load_margin(arm, q[ok], F[ok])
+            except np.linalg.LinAlgError:
+                for i in np.flatnonzero(ok):
+                    try:
+                        margin[i] = loads.load_margin(arm, q[i], F[i])
+                    except np.linalg.LinAlgError:
+                        margin[i] = np.nan
 
     # simulation check, released from q0 with the computed rest lengths and force
     if simulate and np.any(ok):
@@ -343,7 +383,13 @@ def solve(
         # the reference is the target, or for the linearised step where that step lands
         ref = p if objective == "linearized" else T
         for i in np.flatnonzero(ok):
-            sim = statics.simulate(arm, rest[i], F[i], q0)
+            try:
+                with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                    sim = statics.simulate(arm, rest[i], F[i], q0)
+            except np.linalg.LinAlgError as e:
+                status[i] = "simulation_mismatch"
+                messages[i] = f"the simulator released from q0 failed ({e}): solution not confirmed"
+                continue
             ran_sim[i] = True
             sim_q[i] = sim.q
             sim_p[i] = sim.endpoint
@@ -358,12 +404,16 @@ def solve(
                 messages[i] = (
                     f"released from q0 = {q0.tolist()!r} the chain settles at "
                     f"q = {sim.q.tolist()!r}, "
-                    f"end-point {sim.endpoint.tolist()!r}, {float(sim_err[i])!r} b from "
+                    f"end-point {sim.endpoint.tolist()!r}, {float(sim_err[i])!r} "
+                    f"({float(sim_err[i]) / b:.3g} b) from "
                     f"{'where the step lands' if objective == 'linearized' else 'the target'} "
                     f"(tolerance {SIMULATION_TOLERANCE * b!r}): another equilibrium"
                     + ("" if sim.stable else " (unstable)")
                 )
 
+    # where q puts the end-point vs the target (NaN without q): the target for the exact
+    # objectives, for ``linearized`` how far eq. (16)'s first-order step lands from it
+    terr = np.hypot(p[:, 0] - T[:, 0], p[:, 1] - T[:, 1])
     success = status == OK
     first = np.flatnonzero(~success)
     if single:
@@ -378,6 +428,7 @@ def solve(
             delta=delta[0],
             rest_lengths=rest[0],
             endpoint=p[0],
+            target_error=float(terr[0]),
             stable=bool(stable[0]),
             hessian_eigenvalues=eig[0],
             load_margin=None if not math.isfinite(mg) else float(mg),
@@ -402,6 +453,7 @@ def solve(
         delta=delta,
         rest_lengths=rest,
         endpoint=p,
+        target_error=terr,
         stable=stable,
         hessian_eigenvalues=eig,
         load_margin=margin,
@@ -430,6 +482,17 @@ def _eq2_message(arm, i):
     K0 = float(stiffness(s, 0.0, s.rest_lengths_nominal))
     return head + (
         f"its stiffness at q = 0 with both rest lengths L0 = {float(s.L0)!r} is K = {K0!r} <= 0"
+    )
+
+
+def _nonfinite_message(q, tau, rest):
+    """A control input that is not a finite number (the control law broke down numerically)."""
+    bad = ~(np.isfinite(tau) & np.all(np.isfinite(rest), axis=-1))
+    i = int(np.argmax(bad))
+    return (
+        f"segment {i + 1}: the control law gives no finite Delta at q = {float(q[i])!r} rad "
+        f"(tau = {float(tau[i])!r}, rest lengths {rest[i].tolist()!r}): Delta cannot be "
+        "computed there"
     )
 
 
@@ -515,6 +578,10 @@ class PathResult:
     q, tau, delta : ndarray, shape (N, n)
     rest_lengths : ndarray, shape (N, n, 2)
     endpoint : ndarray, shape (N, 2)
+        Where each waypoint's q puts the end-point (NaN without q).
+    target_error : ndarray, shape (N,)
+        ``|endpoint - target|`` in the arm's length units (as :attr:`SolveResult.target_error`;
+        NaN without q).
     stable : ndarray of bool, shape (N,)
     hessian_eigenvalues : ndarray, shape (N, n)
     load_margin : ndarray, shape (N,)
@@ -542,6 +609,7 @@ class PathResult:
     delta: np.ndarray
     rest_lengths: np.ndarray
     endpoint: np.ndarray
+    target_error: np.ndarray
     stable: np.ndarray
     hessian_eigenvalues: np.ndarray
     load_margin: np.ndarray
@@ -569,7 +637,7 @@ def _progress_callback(progress, total):
     if callable(progress):
         return progress, None
     if progress is True:
-        try:  # optional: tqdm is not a dependency
+        try:  # a core dependency; a broken install still solves the path, without a bar
             from tqdm import tqdm
         except ImportError:
             return None, None
@@ -586,6 +654,7 @@ def solve_path(
     objective: str = "min-norm",
     simulate: bool = True,
     progress: Callable[[int, int], None] | bool | None = None,
+    on_waypoint: Callable[[int, SolveResult], None] | None = None,
 ) -> PathResult:
     """Solve a sequence of targets, each from the previous waypoint's configuration.
 
@@ -604,21 +673,39 @@ def solve_path(
     objective : str
     simulate : bool
     progress : callable, True or None
-        ``progress(i, n)`` is called after waypoint i (0-based) of n; True shows a tqdm bar if
-        tqdm is installed (it is optional) and nothing otherwise.
+        ``progress(i, n)`` is called after waypoint i (0-based) of n; True shows a tqdm bar
+        (on stderr).
+    on_waypoint : callable, optional
+        ``on_waypoint(k, sol)`` is called with waypoint k's :class:`SolveResult` right after it
+        is solved, before the next one (and before ``progress``), e.g. to write a CSV row by
+        row. An exception it raises (or a KeyboardInterrupt while it runs) propagates
+        unchanged and stops the path.
 
     Returns
     -------
     PathResult
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for bad input, found before any waypoint is solved: as
+        :func:`solve` (``|targets| / b`` and ``|F| / (k b)`` in the accepted range or 0),
+        ``progress`` or ``on_waypoint`` of the wrong kind.
     """
     _check_arm(arm)
     _check_objective(objective)
     t = as_finite_array("targets", targets, shape_tail=(2,))
     if t.ndim != 2:
         raise invalid(f"targets must have shape (N, 2), got shape {t.shape}")
+    _check_norm("targets", t, arm.length_scale, "b")
     N, n = t.shape[0], arm.n
-    F = _check_force(force, (N,))
+    F = _check_force(arm, force, (N,))
     q_prev = _check_q0(arm, q0)
+    if on_waypoint is not None and not callable(on_waypoint):
+        raise invalid(f"on_waypoint must be None or a callable (k, sol), got {on_waypoint!r}")
+    # checked here, not by the first solve, so that nothing runs on bad input
+    if not isinstance(simulate, (bool, np.bool_)):
+        raise invalid(f"simulate must be True or False, got {simulate!r}")
     cb, bar = _progress_callback(progress, N)
 
     rows = []
@@ -630,6 +717,8 @@ def solve_path(
             rows.append(sol)
             if sol.success:
                 q_prev = np.asarray(sol.q, dtype=float)
+            if on_waypoint is not None:
+                on_waypoint(k, sol)
             if cb is not None:
                 cb(k, N)
     finally:
@@ -664,6 +753,7 @@ def solve_path(
         delta=stack("delta", (N, n)),
         rest_lengths=stack("rest_lengths", (N, n, 2)),
         endpoint=stack("endpoint", (N, 2)),
+        target_error=np.array([r.target_error for r in rows], dtype=float).reshape(N),
         stable=np.array([r.stable for r in rows], dtype=bool),
         hessian_eigenvalues=stack("hessian_eigenvalues", (N, n)),
         load_margin=np.array([np.nan if r.load_margin is None else r.load_margin for r in rows]),
