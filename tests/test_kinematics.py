@@ -10,8 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import dualtriangle as dt
 from dualtriangle import Manipulator, Segment, segment
 from dualtriangle import kinematics as kin
+from dualtriangle.errors import DualTriangleError
 
 RNG = np.random.default_rng(20240611)
 
@@ -225,3 +227,121 @@ def test_ik_given_q1_out_of_reach_residual():
 def test_ik_given_q1_rejects_other_n():
     with pytest.raises(ValueError):
         kin.ik_given_q1(Manipulator.symmetric(4), [1.0, 1.0], 0.0, 1)
+
+
+# --------------------------------------------------------------------------------------
+# input validation: one rule for every public function (DualTriangleError naming the shape)
+
+Q_FUNCTIONS = [
+    kin.joint_positions,
+    kin.endpoint,
+    kin.jacobian,
+    kin.endpoint_hessian,
+    kin.triangle_corners,
+    kin.spring_attachment_points,
+]
+
+
+def _invalid(fn, *args, match):
+    with pytest.raises(DualTriangleError, match=match) as exc:
+        fn(*args)
+    assert exc.value.code == "invalid_parameters"
+    return str(exc.value)
+
+
+def test_issue_example_endpoint_with_two_angles_on_three_segments():
+    msg = _invalid(
+        dt.endpoint,
+        paper_arm(),
+        [0.1, 0.2],
+        match=r"q must have 3 joint angles \(one per segment\)",
+    )
+    assert "got shape (2,)" in msg and "[0.1, 0.2]" in msg and "(..., 3)" in msg
+    assert "broadcast" not in msg
+
+
+@pytest.mark.parametrize("fn", Q_FUNCTIONS, ids=lambda f: f.__name__)
+@pytest.mark.parametrize(
+    ("q", "shape"),
+    [([0.1, 0.2], "(2,)"), (0.3, "()"), (np.zeros((4, 2)), "(4, 2)"), (np.zeros((2, 4)), "(2, 4)")],
+)
+def test_q_of_the_wrong_shape_is_invalid(fn, q, shape):
+    msg = _invalid(fn, paper_arm(), q, match="q must have 3 joint angles")
+    assert f"got shape {shape}" in msg
+
+
+@pytest.mark.parametrize("fn", Q_FUNCTIONS, ids=lambda f: f.__name__)
+def test_q_not_numeric_infinite_or_arm_wrong_is_invalid(fn):
+    arm = mixed_arm(3)
+    _invalid(fn, arm, "abc", match=r"q must be numeric joint angles \(rad\) of shape \(\.\.\., 3\)")
+    _invalid(fn, arm, [[0.1, 0.2, 0.3], [0.1]], match="q must be numeric")
+    msg = _invalid(fn, arm, [0.1, np.inf, 0.0], match="q must be finite")
+    assert "inf" in msg
+    _invalid(fn, "arm", [0.1, 0.2, 0.3], match="arm must be a Manipulator, got 'arm'")
+    # one joint: the message uses the singular
+    _invalid(fn, Manipulator.symmetric(1), [0.1, 0.2], match=r"q must have 1 joint angle \(")
+
+
+@pytest.mark.parametrize("fn", Q_FUNCTIONS, ids=lambda f: f.__name__)
+def test_nan_q_is_absent_not_an_error(fn):
+    # NaN is the package's "absent" value (e.g. the q of a failed IK target in a batch): it
+    # propagates to NaN in that batch element only, with no RuntimeWarning (errors here)
+    arm = mixed_arm(3)
+    q = np.array([[0.1, -0.2, 0.3], [np.nan, 0.0, 0.0]])
+    out = fn(arm, q)
+    np.testing.assert_array_equal(out[0], fn(arm, q[0]))
+    assert np.isnan(out[1]).any()
+    # what does not depend on q stays: joint 1 and the base triangle's corners
+    np.testing.assert_array_equal(out[1], np.where(np.isnan(out[1]), out[1], out[0]))
+    assert np.all(np.isnan(kin.endpoint(arm, q[1])))
+
+
+def test_validation_leaves_the_numbers_unchanged():
+    # list input, int input and float arrays give the same bits as before the checks
+    arm = mixed_arm(3)
+    q = [1, 0, -1]
+    x = np.array(q, dtype=float)
+    for fn in Q_FUNCTIONS:
+        np.testing.assert_array_equal(fn(arm, q), fn(arm, x))
+    # eq. (6) at q = (1, 0, -1) for the straight-sum form, written out
+    l = arm.link_lengths
+    phi = np.cumsum(x)
+    ref = [arm.base_offset + np.sum(l * np.cos(phi)), np.sum(l * np.sin(phi))]
+    np.testing.assert_allclose(kin.endpoint(arm, q), ref, rtol=0, atol=1e-15)
+
+
+def test_ik_given_q1_rejects_bad_input_naming_it():
+    arm = paper_arm()
+    msg = _invalid(
+        kin.ik_given_q1, Manipulator.symmetric(4), [1.0, 1.0], 0.0, 1, match="3-segment arm"
+    )
+    assert "got 4 segments" in msg
+    _invalid(kin.ik_given_q1, None, [1.0, 1.0], 0.0, 1, match="arm must be a Manipulator")
+    msg = _invalid(kin.ik_given_q1, arm, [1.0, 1.0, 1.0], 0.0, 1, match=r"trailing shape \(2,\)")
+    assert "got shape (3,)" in msg
+    _invalid(kin.ik_given_q1, arm, 1.0, 0.0, 1, match=r"target must have trailing shape \(2,\)")
+    _invalid(kin.ik_given_q1, arm, [np.nan, 1.0], 0.0, 1, match="target must be finite")
+    msg = _invalid(kin.ik_given_q1, arm, [1e7, 0.0], 0.0, 1, match="accepted range")
+    assert "|target|" in msg
+    _invalid(kin.ik_given_q1, arm, [1.0, 1.0], np.inf, 1, match="q1 must be finite")
+    for br in (0, 2, 0.5, [1, 0]):
+        _invalid(kin.ik_given_q1, arm, [1.0, 1.0], 0.0, br, match=r"branch must be \+1 or -1")
+    msg = _invalid(
+        kin.ik_given_q1, arm, np.ones((4, 2)), np.zeros(3), 1, match="must broadcast"
+    )
+    assert "(4,)" in msg and "(3,)" in msg
+
+
+def test_ik_given_q1_broadcasts_target_q1_and_branch():
+    arm = paper_arm()
+    q1 = np.linspace(-0.3, 0.3, 5)
+    br = np.array([1, -1, 1, -1, 1])
+    q, res = kin.ik_given_q1(arm, [4.0, 1.0], q1, br)
+    assert q.shape == (5, 3) and res.shape == (5,)
+    for i in range(5):
+        qi, ri = kin.ik_given_q1(arm, [4.0, 1.0], q1[i], int(br[i]))
+        np.testing.assert_array_equal(q[i], qi)
+        assert ri == res[i]
+    # every solution puts the end-point on the target (FK of IK, eq. 6)
+    target = np.broadcast_to([4.0, 1.0], (5, 2))
+    np.testing.assert_allclose(kin.endpoint(arm, q), target, atol=1e-12)

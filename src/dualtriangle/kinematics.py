@@ -2,13 +2,19 @@
 
 Frames: the base frame has x along the straight arm and y to its left (CCW positive angles);
 joint i sits at ``P_i``, the link after joint i points along ``phi_i = q_1 + ... + q_i``.
-All functions take configurations of shape ``(..., n)`` (batch axes first).
+All functions take configurations of shape ``(..., n)`` (batch axes first) and check their
+input the same way: ``arm`` must be a :class:`Manipulator` and ``q`` must be numeric with
+last axis n, else :class:`DualTriangleError` (``invalid_parameters``) names the expected
+shape. Entries of ``q`` may be NaN (the package's "absent" value, e.g. the q of a failed IK
+target) and give NaN; infinite entries are invalid. Angles outside the joint limits are
+accepted (kinematics is geometry only).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .errors import _short, as_finite_array, check_magnitude, invalid
 from .manipulator import Manipulator
 
 __all__ = [
@@ -22,8 +28,33 @@ __all__ = [
 ]
 
 
+def _check_arm(arm) -> Manipulator:
+    if not isinstance(arm, Manipulator):
+        raise invalid(f"arm must be a Manipulator, got {_short(arm)}")
+    return arm
+
+
+def _check_q(arm, q, name: str = "q") -> np.ndarray:
+    """``q`` as a float array of shape (..., n): numeric, last axis n, no infinite entry."""
+    _check_arm(arm)
+    try:
+        arr = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        raise invalid(
+            f"{name} must be numeric joint angles (rad) of shape (..., {arm.n}), got {_short(q)}"
+        ) from None
+    if arr.ndim == 0 or arr.shape[-1] != arm.n:
+        raise invalid(
+            f"{name} must have {arm.n} joint angle{'s' if arm.n != 1 else ''} (one per segment), "
+            f"shape (..., {arm.n}), got shape {arr.shape}: {_short(q)}"
+        )
+    if np.isinf(arr).any():
+        raise invalid(f"{name} must be finite (NaN marks an absent value), got {_short(q)}")
+    return arr
+
+
 def _angles(q):
-    return np.cumsum(np.asarray(q, dtype=float), axis=-1)
+    return np.cumsum(q, axis=-1)
 
 
 def joint_positions(arm: Manipulator, q) -> np.ndarray:
@@ -39,6 +70,7 @@ def joint_positions(arm: Manipulator, q) -> np.ndarray:
     P : ndarray, shape (..., n, 2)
         ``P_1 = (b1(1), 0)``, ``P_{i+1} = P_i + l_i (cos phi_i, sin phi_i)``.
     """
+    q = _check_q(arm, q)
     phi = _angles(q)
     l = arm.link_lengths
     steps = l[:-1, None] * np.stack([np.cos(phi[..., :-1]), np.sin(phi[..., :-1])], axis=-1)
@@ -53,6 +85,7 @@ def endpoint(arm: Manipulator, q) -> np.ndarray:
     -------
     p : ndarray, shape (..., 2)
     """
+    q = _check_q(arm, q)
     phi = _angles(q)
     l = arm.link_lengths
     x = arm.base_offset + np.sum(l * np.cos(phi), axis=-1)
@@ -69,6 +102,7 @@ def jacobian(arm: Manipulator, q) -> np.ndarray:
     -------
     J : ndarray, shape (..., 2, n)
     """
+    q = _check_q(arm, q)
     phi = _angles(q)
     l = arm.link_lengths
     # reverse cumulative sums: column i collects links j >= i
@@ -86,6 +120,7 @@ def endpoint_hessian(arm: Manipulator, q) -> np.ndarray:
     -------
     H : ndarray, shape (..., 2, n, n)
     """
+    q = _check_q(arm, q)
     phi = _angles(q)
     l = arm.link_lengths
     n = arm.n
@@ -105,7 +140,7 @@ def triangle_corners(arm: Manipulator, q) -> np.ndarray:
         ``[..., i, t, c, :]``: segment i, triangle t (0 proximal, 1 distal), corner c
         (0 apex = joint i, 1 the +y base corner, 2 the -y base corner), xy.
     """
-    q = np.asarray(q, dtype=float)
+    q = _check_q(arm, q)
     phi = _angles(q)
     phi_prev = np.concatenate([np.zeros((*phi.shape[:-1], 1)), phi[..., :-1]], axis=-1)
     P = joint_positions(arm, q)  # (..., n, 2)
@@ -137,7 +172,7 @@ def spring_attachment_points(arm: Manipulator, q) -> np.ndarray:
         ``[..., i, s, e, :]``: segment i, spring s (0: spring 1 on the +y corners, 1: spring 2
         on the -y corners), end e (0 on the proximal triangle, 1 on the distal one), xy.
     """
-    c = triangle_corners(arm, q)
+    c = triangle_corners(arm, q)  # checks arm and q
     s1 = np.stack([c[..., 0, 1, :], c[..., 1, 1, :]], axis=-2)
     s2 = np.stack([c[..., 0, 2, :], c[..., 1, 2, :]], axis=-2)
     return np.stack([s1, s2], axis=-3)
@@ -146,6 +181,29 @@ def spring_attachment_points(arm: Manipulator, q) -> np.ndarray:
 def _wrap(angle):
     """Wrap to (-pi, pi]."""
     return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def _check_ik_given_q1(arm, target, q1, branch):
+    _check_arm(arm)
+    if arm.n != 3:
+        raise invalid(
+            f"ik_given_q1 needs a 3-segment arm (eq. 7), got {arm.n} "
+            f"segment{'s' if arm.n != 1 else ''}"
+        )
+    t = as_finite_array("target", target, shape_tail=(2,))
+    check_magnitude("target", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
+    a = as_finite_array("q1", q1)
+    br = as_finite_array("branch", branch)
+    if not np.all((br == 1.0) | (br == -1.0)):
+        raise invalid(f"branch must be +1 or -1 (the sign of q3), got {_short(branch)}")
+    try:
+        np.broadcast_shapes(t.shape[:-1], a.shape, br.shape)
+    except ValueError:
+        raise invalid(
+            f"target (shape (..., 2)), q1 and branch must broadcast over the batch: target "
+            f"has batch shape {t.shape[:-1]}, q1 shape {a.shape}, branch shape {br.shape}"
+        ) from None
+    return t, a, br
 
 
 def ik_given_q1(arm: Manipulator, target, q1, branch) -> tuple[np.ndarray, np.ndarray]:
@@ -174,12 +232,16 @@ def ik_given_q1(arm: Manipulator, target, q1, branch) -> tuple[np.ndarray, np.nd
     residual : ndarray, shape (...)
         ``|C3| - 1`` where positive (the target is out of reach of joints 2-3 for this q1),
         else 0.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` when ``arm`` is not a 3-segment :class:`Manipulator`, when
+        ``target`` is not of shape (..., 2), not finite or ``|target| / b`` is outside the
+        accepted range, when ``q1`` is not finite, when ``branch`` holds anything but +1 and
+        -1, or when the batch shapes of the three do not broadcast.
     """
-    if arm.n != 3:
-        raise ValueError("ik_given_q1 is for 3-segment chains")
-    target = np.asarray(target, dtype=float)
-    q1 = np.asarray(q1, dtype=float)
-    branch = np.asarray(branch, dtype=float)
+    target, q1, branch = _check_ik_given_q1(arm, target, q1, branch)
     l1, l2, l3 = arm.link_lengths
     vx = target[..., 0] - arm.base_offset - l1 * np.cos(q1)
     vy = target[..., 1] - l1 * np.sin(q1)
