@@ -11,18 +11,21 @@ import math
 import re
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
 import numpy as np
 import pytest
-from matplotlib.figure import Figure
 
-from dualtriangle import figures, kinematics, plots
 from dualtriangle.errors import DualTriangleError
 from dualtriangle.manipulator import Manipulator
 from dualtriangle.segment import Segment, rest_lengths_from_delta, spring_lengths, torque
+
+# the plotting modules need the optional extra "plot": without matplotlib these tests are
+# skipped, not failing at collection (issue 8)
+matplotlib = pytest.importorskip("matplotlib")
+matplotlib.use("Agg")
+
+from matplotlib.figure import Figure  # noqa: E402
+
+from dualtriangle import figures, kinematics, plots  # noqa: E402
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -206,6 +209,102 @@ def test_draw_manipulator_rejects_bad_q():
         plots.draw_manipulator(ax, arm, [0.1, 0.2])
     with pytest.raises(DualTriangleError):
         plots.draw_manipulator(ax, arm, [0.1, np.nan, 0.0])
+
+
+def _invalid(fn, *args, match, **kwargs):
+    with pytest.raises(DualTriangleError, match=match) as exc:
+        fn(*args, **kwargs)
+    assert exc.value.code == "invalid_parameters"
+    return str(exc.value)
+
+
+def test_draw_manipulator_names_the_expected_shape_of_q():
+    arm = Manipulator.symmetric(3)
+    ax = Figure().subplots()
+    msg = _invalid(
+        plots.draw_manipulator, ax, arm, [0.1, 0.2], match=r"q must have 3 joint angles \("
+    )
+    assert "got shape (2,)" in msg and "broadcast" not in msg
+    msg = _invalid(plots.draw_manipulator, ax, arm, np.zeros((2, 3)), match="one configuration")
+    assert "shape (3,)" in msg and "(2, 3)" in msg
+    _invalid(plots.draw_manipulator, ax, arm, [0.1, np.nan, 0.0], match="q must be finite")
+    _invalid(plots.draw_manipulator, ax, arm, [0.1, np.inf, 0.0], match="q must be finite")
+    _invalid(plots.draw_manipulator, ax, arm, "abc", match="q must be numeric")
+    _invalid(plots.draw_manipulator, ax, "arm", [0.0] * 3, match="arm must be a Manipulator")
+    _invalid(plots.draw_manipulator, "ax", arm, [0.0] * 3, match="ax must be a matplotlib Axes")
+    # nothing is drawn before the checks have passed
+    assert not ax.patches and not ax.lines
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"spring_style": "curly"}, "spring_style must be 'zigzag' or 'line', got 'curly'"),
+        ({"color": "notacolour"}, "color must be a matplotlib colour"),
+        ({"spring_color": 3}, "spring_color must be a matplotlib colour"),
+        ({"endpoint_color": None}, "endpoint_color must be a matplotlib colour"),
+        ({"alpha": 1.5}, r"alpha must lie within \[0, 1\], got 1.5"),
+        ({"alpha": "0.5"}, "alpha must be a finite number"),
+        ({"coils": -1}, "coils must be an integer >= 0, got -1"),
+        ({"coils": 2.5}, "coils must be an integer >= 0, got 2.5"),
+        ({"springs": "yes"}, "springs must be True or False, got 'yes'"),
+        ({"base": 1}, "base must be True or False"),
+        ({"joints": None}, "joints must be True or False"),
+        ({"endpoint": 0}, "endpoint must be True or False"),
+        ({"equal_aspect": "no"}, "equal_aspect must be True or False"),
+        ({"label": 3}, "label must be a str or None, got 3"),
+        ({"zorder": np.nan}, "zorder must be a finite number"),
+    ],
+)
+def test_draw_manipulator_rejects_bad_options_naming_them(kwargs, match):
+    arm = Manipulator.symmetric(3)
+    ax = Figure().subplots()
+    _invalid(plots.draw_manipulator, ax, arm, np.zeros(3), match=match, **kwargs)
+    assert not ax.patches and not ax.lines
+
+
+def test_draw_manipulator_accepts_what_the_figures_pass():
+    # "none" (fig5's outline), numpy bools and ints, RGB tuples, alpha at both ends
+    arm = Manipulator.symmetric(3)
+    ax = Figure().subplots()
+    art = plots.draw_manipulator(
+        ax,
+        arm,
+        [0.1, 0.2, 0.3],
+        color="none",
+        springs=np.bool_(True),
+        base=np.int64(0) == 0,
+        alpha=0.0,
+        coils=np.int64(3),
+        spring_color=(0.1, 0.2, 0.3),
+        zorder=np.float64(4),
+    )
+    assert len(art.springs) == 6 and len(art.base) == 2
+    # coils = 3: 2 * 3 + 3 vertices per spring
+    assert len(art.springs[0].get_xdata()) == 9
+    plots.draw_manipulator(ax, arm, [0.0, 0.0, 0.0], alpha=1.0, spring_style="line")
+
+
+def test_zigzag_draw_ground_segment_color_reject_bad_input():
+    msg = _invalid(plots.zigzag, [0, 0, 0], [1, 1], match=r"p0 must be one point \(x, y\)")
+    assert "shape (2,)" in msg and "(3,)" in msg
+    _invalid(plots.zigzag, [0, 0], [[1, 1], [2, 2]], match="p1 must be one point")
+    _invalid(plots.zigzag, [0, 0], [1, np.nan], match="p1 must be finite")
+    _invalid(plots.zigzag, [0, 0], 1.0, match=r"p1 must be one point .* got shape \(\)")
+    _invalid(plots.zigzag, [0, "a"], [1, 1], match="p0 must be numeric")
+    _invalid(plots.zigzag, [0, 0], [1, 1], coils=True, match="coils must be an integer")
+    _invalid(plots.zigzag, [0, 0], [1, 1], amplitude=-0.1, match="amplitude must lie within")
+    _invalid(plots.zigzag, [0, 0], [1, 1], lead=0.5, match=r"lead must lie within \[0, 0.5\)")
+    ax = Figure().subplots()
+    _invalid(plots.draw_ground, ax, 0.0, match="half_height must be a positive finite number")
+    _invalid(plots.draw_ground, ax, 1.0, depth=-1.0, match="depth must be a positive")
+    _invalid(plots.draw_ground, ax, 1.0, zorder=np.inf, match="zorder must be a finite")
+    _invalid(plots.draw_ground, None, 1.0, match="ax must be a matplotlib Axes, got None")
+    assert not ax.patches and not ax.lines
+    for bad in (-1, 1.0, True, "0"):
+        _invalid(plots.segment_color, bad, match="i must be an integer >= 0")
+    n = len(plots.SEGMENT_COLORS)
+    assert plots.segment_color(np.int64(n + 1)) == plots.SEGMENT_COLORS[1]
 
 
 # --------------------------------------------------------------------------------------

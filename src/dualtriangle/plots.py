@@ -4,6 +4,8 @@ Nothing in the core package imports this module; matplotlib is imported here onl
 function draws on an ``Axes`` it is given and returns the artists it made, so figures,
 animations and tests can reuse, update or count them. Lengths are in the units of b;
 angles in code are radians (figure axes may show degrees, converted at the axis only).
+Every function checks its input first and raises :class:`~dualtriangle.errors.DualTriangleError`
+(``invalid_parameters``) naming the argument, the expected shape or range and the value.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 
 from . import kinematics
+from .errors import _short, as_finite_array, check_positive_finite, invalid
 from .manipulator import Manipulator
 
 __all__ = [
@@ -44,8 +47,77 @@ _BASE_FACE = "#9a9a9a"
 _EDGE = "#2b2b2b"
 
 
+# --------------------------------------------------------------------------------------
+# input checks (one rule for every function here)
+
+
+def _check_ax(ax) -> None:
+    from matplotlib.axes import Axes
+
+    if not isinstance(ax, Axes):
+        raise invalid(f"ax must be a matplotlib Axes, got {_short(ax)}")
+
+
+def _check_int(name: str, value, lo: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise invalid(f"{name} must be an integer >= {lo}, got {_short(value)}")
+    if value < lo:
+        raise invalid(f"{name} must be an integer >= {lo}, got {int(value)!r}")
+    return int(value)
+
+
+def _check_number(name: str, value, lo: float, hi: float, *, hi_open: bool = False) -> float:
+    """A finite real number in [lo, hi] (or [lo, hi) with ``hi_open``)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = float("nan")
+    if isinstance(value, (bool, np.bool_, str)) or not np.isfinite(x):
+        raise invalid(f"{name} must be a finite number, got {_short(value)}")
+    if not (lo <= x and (x < hi if hi_open else x <= hi)):
+        raise invalid(
+            f"{name} must lie within [{lo:g}, {hi:g}{')' if hi_open else ']'}, got {x!r}"
+        )
+    return x
+
+
+def _check_bool(name: str, value) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise invalid(f"{name} must be True or False, got {_short(value)}")
+    return bool(value)
+
+
+def _check_color(name: str, value, *, optional: bool = True) -> None:
+    from matplotlib.colors import is_color_like
+
+    if value is None and optional:
+        return
+    if isinstance(value, str) and value.lower() == "none":
+        return  # no fill
+    if not is_color_like(value):
+        raise invalid(
+            f"{name} must be a matplotlib colour (e.g. '#1f77b4', 'k'), got {_short(value)}"
+        )
+
+
+def _check_point(name: str, value) -> np.ndarray:
+    p = as_finite_array(name, value)  # numeric and finite
+    if p.shape != (2,):
+        raise invalid(
+            f"{name} must be one point (x, y), shape (2,), got shape {p.shape}: {_short(value)}"
+        )
+    return p
+
+
 def segment_color(i: int) -> str:
-    """Colour of segment ``i`` (0-based), cycling through :data:`SEGMENT_COLORS`."""
+    """Colour of segment ``i`` (0-based), cycling through :data:`SEGMENT_COLORS`.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` unless ``i`` is an integer >= 0.
+    """
+    i = _check_int("i", i, 0)
     return SEGMENT_COLORS[i % len(SEGMENT_COLORS)]
 
 
@@ -70,9 +142,18 @@ def zigzag(p0, p1, *, coils: int = 6, amplitude: float = 0.08, lead: float = 0.1
     Returns
     -------
     xy : ndarray, shape (2 * coils + 3, 2)
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` unless p0 and p1 are finite points of shape (2,), ``coils`` an
+        integer >= 0, ``amplitude`` finite and >= 0 and ``lead`` within [0, 0.5).
     """
-    p0 = np.asarray(p0, dtype=float)
-    p1 = np.asarray(p1, dtype=float)
+    p0 = _check_point("p0", p0)
+    p1 = _check_point("p1", p1)
+    coils = _check_int("coils", coils, 0)
+    amplitude = _check_number("amplitude", amplitude, 0.0, np.inf)
+    lead = _check_number("lead", lead, 0.0, 0.5, hi_open=True)
     d = p1 - p0
     length = float(np.hypot(d[0], d[1]))
     m = 2 * coils + 1  # interior vertices
@@ -92,10 +173,29 @@ def zigzag(p0, p1, *, coils: int = 6, amplitude: float = 0.08, lead: float = 0.1
 def draw_ground(ax, half_height: float, *, depth: float = 0.3, zorder: float = 1.0):
     """Hatched ground at ``x = 0`` (the fixed base), spanning ``|y| <= half_height``.
 
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    half_height : float
+        Positive (length units).
+    depth : float
+        Positive: width of the hatched band behind ``x = 0``.
+    zorder : float
+
     Returns
     -------
     artists : tuple (Rectangle, Line2D)
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for an ``ax`` that is not an Axes, a non-positive or non-finite
+        ``half_height`` or ``depth``, or a non-finite ``zorder``.
     """
+    _check_ax(ax)
+    half_height = check_positive_finite("half_height", half_height)
+    depth = check_positive_finite("depth", depth)
+    zorder = _check_number("zorder", zorder, -np.inf, np.inf)
     rect = Rectangle(
         (-depth, -half_height),
         depth,
@@ -198,12 +298,43 @@ def draw_manipulator(
     Returns
     -------
     ManipulatorArtists
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters``, naming the argument, for an ``ax`` that is not an Axes, an
+        ``arm`` that is not a Manipulator, a ``q`` that is not one finite configuration of
+        shape (n,), an unknown ``spring_style``, a colour matplotlib does not know, ``alpha``
+        outside [0, 1], ``coils`` not an integer >= 0, a flag that is not a bool, a ``label``
+        that is not a str, a non-finite ``zorder``. Checked before anything is drawn.
     """
+    _check_ax(ax)
+    qv = kinematics._check_q(arm, q)
+    if qv.ndim != 1:
+        raise invalid(
+            f"q must be one configuration of {arm.n} joint angles, shape ({arm.n},), "
+            f"got shape {qv.shape}"
+        )
+    if not np.all(np.isfinite(qv)):
+        raise invalid(f"q must be finite, got {_short(q)}")
+    for name, flag in (
+        ("springs", springs),
+        ("base", base),
+        ("joints", joints),
+        ("endpoint", endpoint),
+        ("equal_aspect", equal_aspect),
+    ):
+        _check_bool(name, flag)
+    if label is not None and not isinstance(label, str):
+        raise invalid(f"label must be a str or None, got {_short(label)}")
+    _check_color("color", color)
+    _check_color("spring_color", spring_color)
+    _check_color("endpoint_color", endpoint_color, optional=False)
+    alpha = _check_number("alpha", alpha, 0.0, 1.0)
     if spring_style not in ("zigzag", "line"):
-        raise ValueError(f"spring_style must be 'zigzag' or 'line', got {spring_style!r}")
-    qv = arm.check_q("q", q)
-    if qv.shape != (arm.n,):
-        raise ValueError(f"q must have shape ({arm.n},), got {qv.shape}")
+        raise invalid(f"spring_style must be 'zigzag' or 'line', got {_short(spring_style)}")
+    coils = _check_int("coils", coils, 0)
+    zorder = _check_number("zorder", zorder, -np.inf, np.inf)
     corners = kinematics.triangle_corners(arm, qv)  # (n, 2, 3, 2)
     ends = kinematics.spring_attachment_points(arm, qv)  # (n, 2, 2, 2)
     P = kinematics.joint_positions(arm, qv)  # (n, 2)
