@@ -479,13 +479,15 @@ def test_default_arm_is_the_papers(monkeypatch, tmp_path):
 
 def test_uniform_arm_parameters_reach_every_figure(monkeypatch, tmp_path):
     calls = _stub_figures(monkeypatch)
-    arm = Manipulator.symmetric(3, a=0.8, b=2.0, k=3.0, L0=1.3)
+    # L0 above the eq. (2) threshold 2b(1 - (a/b)^2) = 4 (1 - 0.16) = 3.36 (an arm that fails
+    # it gets notes and no fig6: test_eq2_failing_arm_skips_fig6_with_a_note)
+    arm = Manipulator.symmetric(3, a=0.8, b=2.0, k=3.0, L0=3.5)
     seen = []
     paths = figures.make_figures(tmp_path, arm=arm, progress=seen.append)
     assert [p.name for p in paths] == DEFAULT_FILES and seen == paths
     kw = _by_name(calls)
     assert kw["fig2"] == {"a": 0.8, "b": 2.0, "k": 3.0, "note": ""}
-    assert kw["fig3"] == {"a": 0.8, "b": 2.0, "k": 3.0, "L0": 1.3, "note": ""}
+    assert kw["fig3"] == {"a": 0.8, "b": 2.0, "k": 3.0, "L0": 3.5, "note": ""}
     for name in ("fig4", "fig5", "fig6"):
         assert kw[name]["arm"] is arm
     assert kw["fig6_caption"] == {"params": "caption"}
@@ -549,6 +551,139 @@ def test_unequal_arm(monkeypatch, tmp_path):
     assert [n.split(":")[0] for n in notes] == ["fig2", "fig3"]
     with pytest.raises(DualTriangleError):
         figures.make_figures(tmp_path / "c", arm=(sym, sym, sym))
+
+
+# --------------------------------------------------------------------------------------
+# arms that fail eq. (2): said in notes, no figure silently empty (contract item 6)
+
+#: ``figures --a 0.5 --L0 1.0``: eq. (2) threshold 2b(1 - (a/b)^2) = 2 (1 - 0.25) = 1.5 > L0
+EQ2_ARM = Manipulator.symmetric(3, a=0.5, L0=1.0)
+
+
+def test_eq2_failing_arm_fig6_would_be_empty():
+    # the reason fig6 is skipped: the pipeline refuses every target of such an arm, so every
+    # map and the path would hold no control input at all
+    _, path_xy = figures.fig6_path(EQ2_ARM)
+    (x0, x1), (y0, y1) = figures.reachable_box(EQ2_ARM)
+    grid = np.stack(np.meshgrid(np.linspace(x0, x1, 7), np.linspace(y0, y1, 7)), -1)
+    for force in ((0.0, 0.0), (0.0, -0.05)):
+        for T in (grid.reshape(-1, 2), path_xy):
+            m = figures.control_input_maps(EQ2_ARM, T, force=force)
+            assert set(m["status"]) == {"unstable_parameters"}
+            assert not m["success"].any() and np.all(np.isnan(m["delta"]))
+
+
+def test_eq2_failing_arm_skips_fig6_with_a_note(monkeypatch, tmp_path):
+    calls = _stub_figures(monkeypatch)
+    seen = []
+    paths = figures.make_figures(tmp_path / "all", arm=EQ2_ARM, progress=seen.append)
+    assert [p.name for p in paths] == [DEFAULT_FILES[i] for i in (0, 1, 2, 3, 5)]
+    assert [x for x in seen if isinstance(x, Path)] == paths
+    notes = [x for x in seen if isinstance(x, str)]
+    assert [n.split(":")[0] for n in notes] == ["fig6 skipped", "fig3", "fig4"]
+    skip, n3, n4 = notes
+    # eq. (2), L0, the threshold 2b(1 - (a/b)^2) = 1.5 (by hand above), why it is skipped
+    for text in ("eq. 2", "L0 = 1.0", "2b(1 - (a/b)^2) = 1.5", "unstable_parameters", "empty"):
+        assert text in skip, (text, skip)
+    for text in ("eq. (2)", "L0 = 1b", "2b(1 - (a/b)^2) = 1.5b", "K <= 0"):
+        assert text in n3, (text, n3)
+    assert "straight pose is an unstable equilibrium" in n4 and "L0 = 1.0 <=" in n4
+    kw = _by_name(calls)
+    assert "fig6" not in kw and kw["fig6_caption"] == {"params": "caption"}
+    assert kw["fig3"]["note"] == n3.removeprefix("fig3: ")
+    assert "eq. (2) fails" in kw["fig4"]["note"] and "1.5b" in kw["fig4"]["note"]
+    assert kw["fig2"]["note"] == "" and kw["fig5"]["arm"] is EQ2_ARM
+    # asked for explicitly: an error naming eq. (2), before anything is written
+    for which in (["fig6"], [6], [2, 6]):
+        n_calls = len(calls)
+        with pytest.raises(DualTriangleError) as e:
+            figures.make_figures(tmp_path / "only", which=which, arm=EQ2_ARM)
+        assert e.value.code == "invalid_parameters"
+        assert "fig6 cannot be drawn" in e.value.message and "eq. 2" in e.value.message
+        assert "L0 = 1.0 <= 2b(1 - (a/b)^2) = 1.5" in e.value.message
+        assert not (tmp_path / "only").exists() and len(calls) == n_calls
+    # the caption variant does not use the arm
+    (p,) = figures.make_figures(tmp_path / "cap", which=["fig6_caption"], arm=EQ2_ARM)
+    assert p.name == DEFAULT_FILES[5]
+
+
+def test_eq2_notes_go_to_stderr_without_progress(monkeypatch, tmp_path, capsys):
+    _stub_figures(monkeypatch)
+    figures.make_figures(tmp_path, arm=EQ2_ARM)
+    err = capsys.readouterr().err
+    assert "figures: fig6 skipped: segment 1 fails the monotonicity condition (eq. 2)" in err
+
+
+def test_eq2_failing_general_segment_is_named(monkeypatch, tmp_path):
+    # segment 2 is not symmetric (k2 = 2 k1): eq. (2) is K(0) > 0 with both rest lengths L0
+    general = Segment(a1=0.5, b1=1.0, a2=0.5, b2=1.0, k1=1.0, k2=2.0, L0=1.0)
+    # K(0) by hand from eq. (3)'s derivative with Delta = 0, per spring: k_i (L0 b - 2(b^2 -
+    # a^2)) / 2 each, i.e. (k1 + k2)/2 (L0 b - 2 (b^2 - a^2)) = 1.5 (1 - 1.5) = -0.75 < 0
+    arm = Manipulator(segments=(Segment.symmetric(), general, Segment.symmetric()))
+    _stub_figures(monkeypatch)
+    seen = []
+    figures.make_figures(tmp_path, arm=arm, progress=seen.append)
+    notes = [x for x in seen if isinstance(x, str)]
+    skip = next(n for n in notes if n.startswith("fig6 skipped"))
+    assert "segment 2 fails the monotonicity condition (eq. 2)" in skip
+    K = float(re.search(r"K = (-?[\d.e-]+) <= 0", skip).group(1))
+    assert math.isclose(K, -0.75, rel_tol=1e-12)
+    # fig3 draws segment 1 (which satisfies eq. 2): no eq. (2) note for it
+    assert not any(n.startswith("fig3") for n in notes)
+    assert any(n.startswith("fig4") and "segment 2" in n for n in notes)
+
+
+def test_fig6_direct_call_refuses_an_eq2_failing_arm(tmp_path):
+    with pytest.raises(DualTriangleError) as e:
+        figures.fig6(tmp_path / "f6.png", arm=EQ2_ARM)
+    assert e.value.code == "invalid_parameters" and "fig6 has nothing to draw" in str(e.value)
+    assert "eq. 2" in str(e.value) and not (tmp_path / "f6.png").exists()
+
+
+def test_fig6_with_no_acceptable_target_is_skipped_not_written_empty(tmp_path):
+    # a/b = 20: q_lim = pi - 2 atan(20) < 0.1 rad, so the paper's q0 = (-0.1, 0.1, 0.1) is
+    # beyond the limits and every target is joint_limits (eq. 2 holds: its threshold < 0)
+    arm = Manipulator.symmetric(3, a=20.0, L0=0.7)
+    assert math.pi - 2 * math.atan(20.0) < 0.1
+    seen = []
+    paths = figures.make_figures(tmp_path, which=["fig6"], arm=arm, progress=seen.append)
+    assert paths == [] and list(tmp_path.iterdir()) == []
+    (note,) = seen
+    assert note.startswith("fig6 skipped: no target of its 40x40 maps or its path")
+    assert f"joint_limits {2 * (40 * 40 + 61)}" in note
+
+
+def test_eq2_failing_arm_real_fig3_fig4(saved_figures, tmp_path):
+    a, b, k, L0 = 0.5, 1.0, 1.0, 1.0
+    paths = figures.make_figures(tmp_path, which=[3, 4], arm=EQ2_ARM, progress=lambda x: None)
+    assert [p.read_bytes()[:8] for p in paths] == [PNG_SIGNATURE] * 2
+    title3 = saved_figures["fig3"]._suptitle.get_text()
+    assert "fails eq. (2)" in title3 and "1.5b" in title3
+    fig4 = saved_figures["fig4"]
+    assert "eq. (2) fails" in fig4._suptitle.get_text()
+    # the bent pose's segments have K < 0 there: marked, with K from eq. (3) by hand
+    (box,) = [t for t in fig4.axes[1].texts if "held unloaded" in t.get_text()]
+    rows = re.findall(r"= ([+-][\d.]+) b .*unstable: K = (-[\d.]+) k b", box.get_text())
+    qb = figures.fig4_bent_pose(EQ2_ARM)
+    assert len(rows) == 3
+    for (d, K), q in zip(rows, qb, strict=True):
+        delta = _eq4(q, a, b, L0)
+        K_hand = -2 * k * (
+            (b * b - a * a) * np.cos(q)
+            - L0 * b * np.cos(q / 2) / 2
+            - delta * a * np.sin(q / 2) / 2
+        )
+        assert abs(float(d) - delta) <= 5e-4
+        assert K_hand < 0 and math.isclose(float(K), K_hand, rel_tol=2e-3)
+
+
+def test_paper_arm_figures_have_no_eq2_marks(saved_figures, tmp_path):
+    seen = []
+    figures.make_figures(tmp_path, which=[3, 4], progress=seen.append)
+    assert all(isinstance(x, Path) for x in seen)
+    assert "eq. (2)" not in saved_figures["fig3"]._suptitle.get_text()
+    (box,) = [t for t in saved_figures["fig4"].axes[1].texts if "held unloaded" in t.get_text()]
+    assert "unstable" not in box.get_text()
 
 
 # --------------------------------------------------------------------------------------

@@ -25,6 +25,8 @@ from .segment import (
     control_law,
     equilibria,
     monotonicity_threshold,
+    satisfies_monotonicity,
+    stiffness,
     torque,
 )
 
@@ -103,6 +105,63 @@ def _check_three(arm: Manipulator, what: str) -> None:
             f"{what} needs a 3-segment arm (eq. 7 and the paper's q0 = {PAPER_Q0} rad), "
             f"got {arm.n} segment{'s' if arm.n != 1 else ''}"
         )
+
+
+class _NothingToDraw(DualTriangleError):
+    """A figure every panel of which would be empty; :func:`make_figures` skips it with a
+    note instead of writing it (a direct call raises it: ``invalid_parameters``)."""
+
+    def __init__(self, figure: str, reason: str):
+        super().__init__("invalid_parameters", f"{figure} has nothing to draw: {reason}")
+        self.reason = reason
+
+
+def _eq2_failures(arm: Manipulator) -> list[int]:
+    """Indices of the segments that fail eq. (2) (``segment.satisfies_monotonicity``)."""
+    return [i for i, s in enumerate(arm.segments) if not satisfies_monotonicity(s)]
+
+
+def _eq2_reason(arm: Manipulator, bad: list[int]) -> str:
+    """Why the arm fails eq. (2), with L0 and the threshold (the pipeline's wording)."""
+    from .pipeline import _eq2_message  # the one builder of this message
+
+    text = _eq2_message(arm, bad[0])
+    if len(bad) > 1:
+        others = ", ".join(str(i + 1) for i in bad[1:])
+        text += f" (and so do segment{'s' if len(bad) > 2 else ''} {others})"
+    return text
+
+
+def _eq2_title(arm: Manipulator, bad: list[int]) -> str:
+    """A short form of :func:`_eq2_reason` for figure titles."""
+    s = arm.segments[bad[0]]
+    who = "" if arm.is_uniform_symmetric else f" for segment {bad[0] + 1}"
+    if s.is_symmetric:
+        thr = monotonicity_threshold(s.a1, s.b1)
+        return (
+            f"eq. (2) fails{who}: $L^0$ = {s.L0 / s.b1:g}b ≤ 2b(1 - (a/b)$^2$) = "
+            f"{thr / s.b1:.4g}b"
+        )
+    K0 = float(stiffness(s, 0.0, s.rest_lengths_nominal))
+    return f"eq. (2) fails{who}: K(0) = {K0 / arm.energy_scale:.3g} k b$^2$ ≤ 0 with both at $L^0$"
+
+
+def _fig6_eq2_reason(arm: Manipulator, bad: list[int]) -> str:
+    return (
+        f"{_eq2_reason(arm, bad)}; the pipeline refuses every target of such an arm "
+        "(unstable_parameters), so its maps and its path would be empty"
+    )
+
+
+def _fig3_eq2_note(a: float, b: float, L0: float) -> str:
+    """fig3's note when the curve parameters fail eq. (2) (empty when they satisfy it)."""
+    thr = monotonicity_threshold(a, b)
+    if L0 > thr:
+        return ""
+    return (
+        f"this arm's L0 = {L0 / b:g}b fails eq. (2): L0 <= 2b(1 - (a/b)^2) = {thr / b:.4g}b; "
+        "K <= 0 near q = 0 on its thick curve"
+    )
 
 
 def _curve_params(arm: Manipulator):
@@ -415,7 +474,8 @@ def control_law_curves(
     -------
     curves : list of dict
         One per L0: ``L0``, ``q`` (n_points,), ``delta``, ``stiffness``, ``sensitivity``,
-        ``ok`` (bool, rest lengths positive) from :func:`segment.control_law`, ``joint_limit``.
+        ``ok`` (bool: a Delta with both rest lengths positive, whatever the sign of K) from
+        :func:`segment.control_law`, ``joint_limit``.
     """
     out = []
     for L0 in L0_values:
@@ -430,7 +490,8 @@ def control_law_curves(
                 "delta": r.delta,
                 "stiffness": r.stiffness,
                 "sensitivity": r.sensitivity,
-                "ok": np.asarray(r.success, dtype=bool),
+                # solid where both rest lengths are positive: K <= 0 is shown by panel (b)
+                "ok": np.isin(np.asarray(r.status), ["ok", "unstable_configuration"]),
                 "joint_limit": lim,
             }
         )
@@ -535,12 +596,15 @@ def fig4(
     k: float = 1.0,
     L0: float = 0.7,
     arm: Manipulator | None = None,
+    note: str = "",
 ) -> Path:
     """Fig. 4: the manipulator, straight (q = 0) and in a bent pose, to scale.
 
     Draws ``arm`` if given (any number of segments, equal or not), else three equal symmetric
     segments with ``a, b, k, L0``. The bent pose (:func:`fig4_bent_pose`) is held by the
-    unloaded control law of each segment, whose Delta and rest lengths are listed.
+    unloaded control law of each segment, whose Delta and rest lengths are listed; a segment
+    whose stiffness there is ``K <= 0`` (possible when eq. (2) fails) is marked unstable.
+    ``note`` is appended to the title.
     """
     from .plots import draw_manipulator, segment_color
 
@@ -602,9 +666,14 @@ def fig4(
     lines = []
     for i, (s, qi) in enumerate(zip(arm.segments, qb, strict=True)):
         r = control_law(s, qi)
-        if bool(r.success):
+        # K <= 0 keeps its numbers (contract: status unstable_configuration); mark it
+        if bool(r.success) or r.status == "unstable_configuration":
             d, (r1, r2) = float(r.delta), np.asarray(r.rest_lengths, dtype=float)
-            lines.append(f"Δ$_{i + 1}$ = {d / b:+.3f} b  ($L^0$∓Δ = {r1 / b:.3f}, {r2 / b:.3f})")
+            row = f"Δ$_{i + 1}$ = {d / b:+.3f} b  ($L^0$∓Δ = {r1 / b:.3f}, {r2 / b:.3f})"
+            K = float(r.stiffness)
+            if not K > 0.0:
+                row += f", unstable: K = {K / arm.energy_scale:.3g} k b$^2$ ≤ 0"
+            lines.append(row)
         else:
             lines.append(f"Δ$_{i + 1}$: none ({r.status})")
     txt = "held unloaded by eq. (4):\n" + "\n".join(lines)
@@ -621,7 +690,7 @@ def fig4(
     what = _NUMBER_WORDS.get(arm.n, str(arm.n))
     fig.suptitle(
         f"Fig. 4  {what}-segment dual-triangle manipulator ({_arm_text(arm)}), "
-        "to scale; springs coloured by segment"
+        "to scale; springs coloured by segment" + (f"\n({note})" if note else "")
     )
     return _save(fig, path)
 
@@ -932,6 +1001,16 @@ def _fig6_one(path, arm: Manipulator, *, grid=40, note=""):
     theta, path_xy = fig6_path(arm)
     maps = [control_input_maps(arm, T, force=F) for _, F in cases]
     paths = [control_input_maps(arm, path_xy, force=F) for _, F in cases]
+    if not any(np.any(m["success"]) for m in maps + paths):
+        # every panel would be empty: say why instead of drawing it
+        status = np.concatenate([m["status"] for m in maps + paths]).astype(str)
+        codes, counts = np.unique(status, return_counts=True)
+        tally = ", ".join(f"{c} {k}" for c, k in zip(codes, counts, strict=True))
+        raise _NothingToDraw(
+            "fig6" + note,
+            f"no target of its {grid}x{grid} maps or its path has an acceptable answer "
+            f"({tally})",
+        )
     vals = [np.abs(m["delta"][m["success"]]) / b for m in maps + paths]  # Delta in units of b
     vmax = max([float(v.max()) for v in vals if v.size] + [1e-3])
     norm = TwoSlopeNorm(vmin=-vmax, vcenter=0.0, vmax=vmax)
@@ -1054,10 +1133,20 @@ def fig6(path, *, params: str = "text", grid: int = 40, arm: Manipulator | None 
     ``"caption"``: the printed caption's a/b = 1.0, L0/b = 1.0 (the paper disagrees with
     itself; both are drawn), whatever ``arm`` is. ``grid`` targets per axis of the maps
     (grid x grid solves per load case).
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for an arm of n != 3, and (before any file is written) when the
+        figure would be empty: an arm that fails eq. (2) (the pipeline refuses every target,
+        ``unstable_parameters``) or one for which no target has an acceptable answer.
     """
     if params == "text":
         arm = _check_arm(arm)
         _check_three(arm, "fig6")
+        bad = _eq2_failures(arm)
+        if bad:
+            raise _NothingToDraw("fig6", _fig6_eq2_reason(arm, bad))
         note = " (paper's text)" if _is_paper_shape(arm, PAPER_ARM) else " (given parameters)"
         return _fig6_one(path, arm, grid=grid, note=note)
     if params == "caption":
@@ -1108,8 +1197,17 @@ def _drawer(name: str, arm: Manipulator) -> tuple[Callable[[Path], Path], str]:
         a, b, k, L0, note = _curve_params(arm)
         if name == "fig2":
             return (lambda p: fig2(p, a=a, b=b, k=k, note=note)), note
+        note = "; ".join(x for x in (note, _fig3_eq2_note(a, b, L0)) if x)
         return (lambda p: fig3(p, a=a, b=b, k=k, L0=L0, note=note)), note
     if name == "fig4":
+        bad = _eq2_failures(arm)
+        if bad:
+            title = _eq2_title(arm, bad) + ": with equal rest lengths the straight pose is unstable"
+            note = (
+                "with both rest lengths L0 the straight pose is an unstable equilibrium: "
+                + _eq2_reason(arm, bad)
+            )
+            return (lambda p: fig4(p, arm=arm, note=title)), note
         return (lambda p: fig4(p, arm=arm)), ""
     if name == "fig5":
         return (lambda p: fig5(p, arm=arm, q0=PAPER_Q0)), ""
@@ -1146,6 +1244,14 @@ def make_figures(
     For an arm with n != 3, fig5 and fig6 are skipped with a note when ``which`` is None, and
     asking for them in ``which`` is an error.
 
+    For an arm that fails eq. (2) (``segment.satisfies_monotonicity`` False for some segment)
+    the pipeline refuses every target (``unstable_parameters``), so fig6 would be empty: it is
+    skipped with a note naming eq. (2), L0 and the threshold ``2b(1 - (a/b)^2)`` (for a
+    general segment its stiffness K(0)), and asking for it in ``which`` is an error. fig3
+    (when its L0 is the failing one) and fig4 are drawn with that said in the title and in a
+    note; fig2 and fig5 do not depend on it. No figure is written empty: a figure that turns
+    out to have nothing to draw is skipped with a note.
+
     Parameters
     ----------
     out_dir : str or Path
@@ -1168,8 +1274,9 @@ def make_figures(
     ------
     DualTriangleError
         ``invalid_parameters`` for an unknown figure name, an ``arm`` that is not a
-        :class:`~dualtriangle.manipulator.Manipulator`, or fig5 / fig6 asked for explicitly
-        with an arm of n != 3. Raised before any file is written.
+        :class:`~dualtriangle.manipulator.Manipulator`, fig5 / fig6 asked for explicitly
+        with an arm of n != 3, or fig6 asked for explicitly with an arm that fails eq. (2).
+        Raised before any file is written.
     """
     arm = _check_arm(arm)
     names = _select(which)
@@ -1190,10 +1297,22 @@ def make_figures(
                 f"segment{'s' if arm.n != 1 else ''}; leave {' and '.join(need)} out of "
                 "which (--only)",
             )
+    # eq. (2): the pipeline refuses every target of the arm, so fig6 (the arm's control
+    # inputs over the workspace) would be empty
+    bad = _eq2_failures(arm) if arm.n == 3 else []
+    if bad and which is not None and "fig6" in names:
+        raise DualTriangleError(
+            "invalid_parameters",
+            f"fig6 cannot be drawn for this arm: {_fig6_eq2_reason(arm, bad)}; leave fig6 out "
+            "of which (--only)",
+        )
     jobs = []
     for name in names:
         if arm.n != 3 and name in _NEED_THREE:
             tell(f"{name} skipped: it needs a 3-segment arm, the arm has {arm.n} segments")
+            continue
+        if name == "fig6" and bad:
+            tell(f"fig6 skipped: {_fig6_eq2_reason(arm, bad)}")
             continue
         jobs.append((name, *_drawer(name, arm)))
     out = Path(out_dir)
@@ -1202,7 +1321,13 @@ def make_figures(
     for name, draw, note in jobs:
         if note:
             tell(f"{name}: {note}")
-        written.append(draw(out / _FIGURES[name]))
+        try:
+            path = draw(out / _FIGURES[name])
+        except _NothingToDraw as e:
+            # found only once its data is computed: skipped, not written empty
+            tell(f"{name} skipped: {e.reason}")
+            continue
+        written.append(path)
         if progress is not None:
-            progress(written[-1])
+            progress(path)
     return written
