@@ -556,27 +556,27 @@ def test_unequal_arm(monkeypatch, tmp_path):
 # --------------------------------------------------------------------------------------
 # arms that fail eq. (2): said in notes, no figure silently empty (contract item 6)
 
-#: ``figures --a 0.5 --L0 1.0``: eq. (2) threshold 2b(1 - (a/b)^2) = 2 (1 - 0.25) = 1.5 > L0
-EQ2_ARM = Manipulator.symmetric(3, a=0.5, L0=1.0)
+# eq2_failing_arm (conftest): ``figures --a 0.5 --L0 1.0``, eq. (2) threshold
+# 2b(1 - (a/b)^2) = 2 (1 - 0.25) = 1.5 > L0
 
 
-def test_eq2_failing_arm_fig6_would_be_empty():
+def test_eq2_failing_arm_fig6_would_be_empty(eq2_failing_arm):
     # the reason fig6 is skipped: the pipeline refuses every target of such an arm, so every
     # map and the path would hold no control input at all
-    _, path_xy = figures.fig6_path(EQ2_ARM)
-    (x0, x1), (y0, y1) = figures.reachable_box(EQ2_ARM)
+    _, path_xy = figures.fig6_path(eq2_failing_arm)
+    (x0, x1), (y0, y1) = figures.reachable_box(eq2_failing_arm)
     grid = np.stack(np.meshgrid(np.linspace(x0, x1, 7), np.linspace(y0, y1, 7)), -1)
     for force in ((0.0, 0.0), (0.0, -0.05)):
         for T in (grid.reshape(-1, 2), path_xy):
-            m = figures.control_input_maps(EQ2_ARM, T, force=force)
+            m = figures.control_input_maps(eq2_failing_arm, T, force=force)
             assert set(m["status"]) == {"unstable_parameters"}
             assert not m["success"].any() and np.all(np.isnan(m["delta"]))
 
 
-def test_eq2_failing_arm_skips_fig6_with_a_note(monkeypatch, tmp_path):
+def test_eq2_failing_arm_skips_fig6_with_a_note(monkeypatch, tmp_path, eq2_failing_arm):
     calls = _stub_figures(monkeypatch)
     seen = []
-    paths = figures.make_figures(tmp_path / "all", arm=EQ2_ARM, progress=seen.append)
+    paths = figures.make_figures(tmp_path / "all", arm=eq2_failing_arm, progress=seen.append)
     assert [p.name for p in paths] == [DEFAULT_FILES[i] for i in (0, 1, 2, 3, 5)]
     assert [x for x in seen if isinstance(x, Path)] == paths
     notes = [x for x in seen if isinstance(x, str)]
@@ -592,24 +592,24 @@ def test_eq2_failing_arm_skips_fig6_with_a_note(monkeypatch, tmp_path):
     assert "fig6" not in kw and kw["fig6_caption"] == {"params": "caption"}
     assert kw["fig3"]["note"] == n3.removeprefix("fig3: ")
     assert "eq. (2) fails" in kw["fig4"]["note"] and "1.5b" in kw["fig4"]["note"]
-    assert kw["fig2"]["note"] == "" and kw["fig5"]["arm"] is EQ2_ARM
+    assert kw["fig2"]["note"] == "" and kw["fig5"]["arm"] is eq2_failing_arm
     # asked for explicitly: an error naming eq. (2), before anything is written
     for which in (["fig6"], [6], [2, 6]):
         n_calls = len(calls)
         with pytest.raises(DualTriangleError) as e:
-            figures.make_figures(tmp_path / "only", which=which, arm=EQ2_ARM)
+            figures.make_figures(tmp_path / "only", which=which, arm=eq2_failing_arm)
         assert e.value.code == "invalid_parameters"
         assert "fig6 cannot be drawn" in e.value.message and "eq. 2" in e.value.message
         assert "L0 = 1.0 <= 2b(1 - (a/b)^2) = 1.5" in e.value.message
         assert not (tmp_path / "only").exists() and len(calls) == n_calls
     # the caption variant does not use the arm
-    (p,) = figures.make_figures(tmp_path / "cap", which=["fig6_caption"], arm=EQ2_ARM)
+    (p,) = figures.make_figures(tmp_path / "cap", which=["fig6_caption"], arm=eq2_failing_arm)
     assert p.name == DEFAULT_FILES[5]
 
 
-def test_eq2_notes_go_to_stderr_without_progress(monkeypatch, tmp_path, capsys):
+def test_eq2_notes_go_to_stderr_without_progress(monkeypatch, tmp_path, capsys, eq2_failing_arm):
     _stub_figures(monkeypatch)
-    figures.make_figures(tmp_path, arm=EQ2_ARM)
+    figures.make_figures(tmp_path, arm=eq2_failing_arm)
     err = capsys.readouterr().err
     assert "figures: fig6 skipped: segment 1 fails the monotonicity condition (eq. 2)" in err
 
@@ -633,9 +633,9 @@ def test_eq2_failing_general_segment_is_named(monkeypatch, tmp_path):
     assert any(n.startswith("fig4") and "segment 2" in n for n in notes)
 
 
-def test_fig6_direct_call_refuses_an_eq2_failing_arm(tmp_path):
+def test_fig6_direct_call_refuses_an_eq2_failing_arm(tmp_path, eq2_failing_arm):
     with pytest.raises(DualTriangleError) as e:
-        figures.fig6(tmp_path / "f6.png", arm=EQ2_ARM)
+        figures.fig6(tmp_path / "f6.png", arm=eq2_failing_arm)
     assert e.value.code == "invalid_parameters" and "fig6 has nothing to draw" in str(e.value)
     assert "eq. 2" in str(e.value) and not (tmp_path / "f6.png").exists()
 
@@ -653,9 +653,10 @@ def test_fig6_with_no_acceptable_target_is_skipped_not_written_empty(tmp_path):
     assert f"joint_limits {2 * (40 * 40 + 61)}" in note
 
 
-def test_eq2_failing_arm_real_fig3_fig4(saved_figures, tmp_path):
+def test_eq2_failing_arm_real_fig3_fig4(saved_figures, tmp_path, eq2_failing_arm):
     a, b, k, L0 = 0.5, 1.0, 1.0, 1.0
-    paths = figures.make_figures(tmp_path, which=[3, 4], arm=EQ2_ARM, progress=lambda x: None)
+    arm = eq2_failing_arm
+    paths = figures.make_figures(tmp_path, which=[3, 4], arm=arm, progress=lambda x: None)
     assert [p.read_bytes()[:8] for p in paths] == [PNG_SIGNATURE] * 2
     title3 = saved_figures["fig3"]._suptitle.get_text()
     assert "fails eq. (2)" in title3 and "1.5b" in title3
@@ -664,7 +665,7 @@ def test_eq2_failing_arm_real_fig3_fig4(saved_figures, tmp_path):
     # the bent pose's segments have K < 0 there: marked, with K from eq. (3) by hand
     (box,) = [t for t in fig4.axes[1].texts if "held unloaded" in t.get_text()]
     rows = re.findall(r"= ([+-][\d.]+) b .*unstable: K = (-[\d.]+) k b", box.get_text())
-    qb = figures.fig4_bent_pose(EQ2_ARM)
+    qb = figures.fig4_bent_pose(eq2_failing_arm)
     assert len(rows) == 3
     for (d, K), q in zip(rows, qb, strict=True):
         delta = _eq4(q, a, b, L0)

@@ -249,10 +249,10 @@ def _invalid(fn, *args, match):
     return str(exc.value)
 
 
-def test_issue_example_endpoint_with_two_angles_on_three_segments():
+def test_issue_example_endpoint_with_two_angles_on_three_segments(paper_arm):
     msg = _invalid(
         dt.endpoint,
-        paper_arm(),
+        paper_arm,
         [0.1, 0.2],
         match=r"q must have 3 joint angles \(one per segment\)",
     )
@@ -296,9 +296,9 @@ def test_nan_q_is_absent_not_an_error(fn):
     assert np.all(np.isnan(kin.endpoint(arm, q[1])))
 
 
-def test_validation_leaves_the_numbers_unchanged():
+def test_validation_leaves_the_numbers_unchanged(unequal_arm):
     # list input, int input and float arrays give the same bits as before the checks
-    arm = mixed_arm(3)
+    arm = unequal_arm
     q = [1, 0, -1]
     x = np.array(q, dtype=float)
     for fn in Q_FUNCTIONS:
@@ -310,8 +310,8 @@ def test_validation_leaves_the_numbers_unchanged():
     np.testing.assert_allclose(kin.endpoint(arm, q), ref, rtol=0, atol=1e-15)
 
 
-def test_ik_given_q1_rejects_bad_input_naming_it():
-    arm = paper_arm()
+def test_ik_given_q1_rejects_bad_input_naming_it(paper_arm):
+    arm = paper_arm
     msg = _invalid(
         kin.ik_given_q1, Manipulator.symmetric(4), [1.0, 1.0], 0.0, 1, match="3-segment arm"
     )
@@ -332,8 +332,8 @@ def test_ik_given_q1_rejects_bad_input_naming_it():
     assert "(4,)" in msg and "(3,)" in msg
 
 
-def test_ik_given_q1_broadcasts_target_q1_and_branch():
-    arm = paper_arm()
+def test_ik_given_q1_broadcasts_target_q1_and_branch(paper_arm):
+    arm = paper_arm
     q1 = np.linspace(-0.3, 0.3, 5)
     br = np.array([1, -1, 1, -1, 1])
     q, res = kin.ik_given_q1(arm, [4.0, 1.0], q1, br)
