@@ -275,6 +275,9 @@ def test_q_not_numeric_infinite_or_arm_wrong_is_invalid(fn):
     arm = mixed_arm(3)
     _invalid(fn, arm, "abc", match=r"q must be numeric joint angles \(rad\) of shape \(\.\.\., 3\)")
     _invalid(fn, arm, [[0.1, 0.2, 0.3], [0.1]], match="q must be numeric")
+    # complex: refused, not cast with numpy's ComplexWarning (a RuntimeWarning, an error here)
+    _invalid(fn, arm, np.array([0.1, 0.2j, 0.3]), match="q must be real")
+    _invalid(fn, arm, [0.1, np.complex128(0.2), 0.3], match="q must be real")
     msg = _invalid(fn, arm, [0.1, np.inf, 0.0], match="q must be finite")
     assert "inf" in msg
     _invalid(fn, "arm", [0.1, 0.2, 0.3], match="arm must be a Manipulator, got 'arm'")
@@ -324,6 +327,8 @@ def test_ik_given_q1_rejects_bad_input_naming_it(paper_arm):
     msg = _invalid(kin.ik_given_q1, arm, [1e7, 0.0], 0.0, 1, match="accepted range")
     assert "|target|" in msg
     _invalid(kin.ik_given_q1, arm, [1.0, 1.0], np.inf, 1, match="q1 must be finite")
+    _invalid(kin.ik_given_q1, arm, np.array([1.0, 1j]), 0.0, 1, match="target must be real")
+    _invalid(kin.ik_given_q1, arm, [1.0, 1.0], np.array(1j), 1, match="q1 must be real")
     for br in (0, 2, 0.5, [1, 0]):
         _invalid(kin.ik_given_q1, arm, [1.0, 1.0], 0.0, br, match=r"branch must be \+1 or -1")
     msg = _invalid(

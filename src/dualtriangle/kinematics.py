@@ -34,9 +34,22 @@ def _check_arm(arm) -> Manipulator:
     return arm
 
 
+def _real(name: str, value):
+    """Refuse complex input before it is cast (numpy would drop the imaginary part with a
+    ComplexWarning, a RuntimeWarning)."""
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError):
+        return value  # not an array at all: the caller's conversion says why
+    if kind == "c":
+        raise invalid(f"{name} must be real, got {_short(value)}")
+    return value
+
+
 def _check_q(arm, q, name: str = "q") -> np.ndarray:
     """``q`` as a float array of shape (..., n): numeric, last axis n, no infinite entry."""
     _check_arm(arm)
+    _real(name, q)
     try:
         arr = np.asarray(q, dtype=float)
     except (TypeError, ValueError):
@@ -190,10 +203,10 @@ def _check_ik_given_q1(arm, target, q1, branch):
             f"ik_given_q1 needs a 3-segment arm (eq. 7), got {arm.n} "
             f"segment{'s' if arm.n != 1 else ''}"
         )
-    t = as_finite_array("target", target, shape_tail=(2,))
+    t = as_finite_array("target", _real("target", target), shape_tail=(2,))
     check_magnitude("target", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
-    a = as_finite_array("q1", q1)
-    br = as_finite_array("branch", branch)
+    a = as_finite_array("q1", _real("q1", q1))
+    br = as_finite_array("branch", _real("branch", branch))
     if not np.all((br == 1.0) | (br == -1.0)):
         raise invalid(f"branch must be +1 or -1 (the sign of q3), got {_short(branch)}")
     try:

@@ -101,7 +101,7 @@ def _check_color(name: str, value, *, optional: bool = True) -> None:
 
 
 def _check_point(name: str, value) -> np.ndarray:
-    p = as_finite_array(name, value)  # numeric and finite
+    p = as_finite_array(name, kinematics._real(name, value))  # real, numeric and finite
     if p.shape != (2,):
         raise invalid(
             f"{name} must be one point (x, y), shape (2,), got shape {p.shape}: {_short(value)}"
