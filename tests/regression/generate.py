@@ -16,8 +16,9 @@ The cases (inputs are rounded to 6 decimals so that they are short and exact as 
   1.1 x the reach, some unreachable, and 10 near where q0 puts the end-point, so that the
   linearised step lands inside the limits), end-point loads of size up to 0.14 k b in
   random directions, q0 = (-0.1, 0.1, 0.1): ``solve`` one target at a time for all four
-  objectives (simulated for sum-abs and min-norm, not for max-abs and linearized, to keep
-  the test fast), and ``ik`` on the whole batch for every objective;
+  objectives (sum-abs and min-norm on all 60, each simulated on every other target; max-abs
+  and linearized on 40, not simulated: the simulator is the slow part), and ``ik`` on the
+  whole batch for every objective;
 - a ``solve`` batch (vectorised path, mixed statuses, simulated) and one without simulation;
 - unequal-segment arms (``mixed3``: asymmetric triangles and springs, ``unequal3``: symmetric
   segments of three sizes, ``scaled``: the paper's arm in other units), n = 1, 2, 4;
@@ -32,8 +33,12 @@ Not recorded: the fields that issue 7 adds (``target_error``, ``falls_to``); the
 compares only the fields stored here. Representation, not number: ``load_margin`` None
 (single target, today) is stored as NaN, 0-d arrays as scalars, statuses as ``str``.
 
-Regenerate (from the repository root, on the code whose numbers are to become the
-reference)::
+The committed file was generated from main at commit 69c3e15 (before issue 7 and 8); the
+versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
+for the same machine and library versions.
+
+Regenerate (from the repository root, with the package installed from the code whose
+numbers are to become the reference)::
 
     python tests/regression/generate.py
 
@@ -235,10 +240,12 @@ def build_cases(arms: dict[str, Manipulator]) -> list[dict]:
 
     cases = []
     for obj in pipeline.OBJECTIVES:
-        sim = obj in ("sum-abs", "min-norm")
+        exact = obj in ("sum-abs", "min-norm")
         # max-abs and linearized on 40 of them (the file stays small): 30 over the workspace
-        # and the 10 near p(q0), where the linearised step lands inside the limits
-        for i in range(len(T)) if sim else [*range(30), *range(50, 60)]:
+        # and the 10 near p(q0), where the linearised step lands inside the limits; simulated
+        # (the slow part): sum-abs for the even targets, min-norm for the odd ones
+        for i in range(len(T)) if exact else [*range(30), *range(50, 60)]:
+            sim = exact and i % 2 == (obj == "min-norm")
             cases.append(_solve(f"paper/{obj}/{i}", "paper", T[i], F[i], q0, obj, sim))
         cases.append(_ik(f"paper/ik-batch/{obj}", "paper", T, q0, obj))
 
