@@ -1,4 +1,4 @@
-"""Regression: today's answers of solve, ik and simulate, bit for bit (issue 8).
+"""Regression: today's answers of solve, solve_path, ik and simulate, bit for bit (issue 8).
 
 The cases and their results are in ``tests/regression/fixtures.json``, written by
 ``tests/regression/generate.py`` (read its docstring before regenerating: only for a
@@ -32,7 +32,7 @@ ARMS = {name: gen.build_arm(spec) for name, spec in DATA["arms"].items()}
 
 def _group(case_id: str) -> str:
     parts = case_id.split("/")
-    return parts[0] if parts[0] in ("fail", "invalid", "simulate") else "/".join(parts[:2])
+    return parts[0] if parts[0] in ("fail", "invalid", "simulate", "path") else "/".join(parts[:2])
 
 
 GROUPS: dict[str, list[dict]] = {}
@@ -144,8 +144,8 @@ def test_fixture_covers_every_status_solve_reports():
     }
     assert expected <= seen, sorted(expected - seen)
     kinds = {c["kind"] for c in DATA["cases"]}
-    assert kinds == {"solve", "ik", "simulate"}
+    assert kinds == {"solve", "ik", "simulate", "path"}
 
 
 def test_fixture_file_is_small():
-    assert gen.FIXTURES.stat().st_size < 300 * 1024
+    assert gen.FIXTURES.stat().st_size < 300_000

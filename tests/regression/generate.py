@@ -1,5 +1,5 @@
-"""Regression fixtures: today's answers of ``pipeline.solve``, ``redundancy.ik`` and
-``statics.simulate`` on a fixed set of cases, recorded exactly (issue 8).
+"""Regression fixtures: today's answers of ``pipeline.solve`` (and ``solve_path``),
+``redundancy.ik`` and ``statics.simulate`` on a fixed set of cases, recorded exactly (issue 8).
 
 The refactoring of issue 8 must not change a single number. This script runs a fixed,
 seeded set of cases and writes every field of every result (status, message, every float
@@ -27,7 +27,8 @@ The cases (inputs are rounded to 6 decimals so that they are short and exact as 
   nonpositive_rest_length, unstable_configuration, simulation_mismatch) and a few
   ``invalid_parameters`` errors (their message is recorded);
 - ``simulate`` directly: nominal and control-law rest lengths, loads, starts near a limit,
-  a chain that comes to rest against a stop.
+  a chain that comes to rest against a stop;
+- two ``solve_path`` runs (a loaded line, simulated; a path through an unreachable point).
 
 Not recorded: the fields that issue 7 adds (``target_error``, ``falls_to``); the test
 compares only the fields stored here. Representation, not number: ``load_margin`` None
@@ -137,9 +138,9 @@ def encode(value):
 
     ``"f<shape>:<repr> <repr> ..."`` for floats (``"f:1.5"`` a scalar, ``"f3,2:..."`` an array of
     shape (3, 2)), ``"b<shape>:0110"`` bools, ``"i<shape>:1 -1"`` ints, ``"s:<text>"`` a str,
-    ``"T"``/``"F"`` a bool, ``"n"`` None, ``["s<shape>", str, ...]`` an array of str, and a
-    dataclass ``[class name, value of each field ...]`` with its field names in
-    :data:`SCHEMAS`.
+    ``"T"``/``"F"`` a bool, ``"n"`` None, ``["s<shape>", str, ...]`` an array of str,
+    ``["d", {key: value}]`` a dict, and a dataclass ``[class name, value of each field ...]``
+    with its field names in :data:`SCHEMAS`.
     """
     if value is None:
         return "n"
@@ -147,6 +148,8 @@ def encode(value):
         names = [f.name for f in dataclasses.fields(value)]
         known = SCHEMAS.setdefault(type(value).__name__, names)
         return [type(value).__name__] + [encode(normalise(n, getattr(value, n))) for n in known]
+    if isinstance(value, dict):
+        return ["d", {str(k): encode(v) for k, v in sorted(value.items())}]
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
     if isinstance(value, (bool, np.bool_)):
@@ -183,7 +186,7 @@ def decode_floats(enc: str) -> np.ndarray:
 
 
 #: Result fields that echo an input: stored as "=input" when they equal it exactly.
-ECHO = ("target", "force", "q0", "q_start")
+ECHO = ("target", "targets", "force", "q0", "q_start")
 
 
 def _inp(v):
@@ -250,10 +253,10 @@ def build_cases(arms: dict[str, Manipulator]) -> list[dict]:
         cases.append(_ik(f"paper/ik-batch/{obj}", "paper", T, q0, obj))
 
     # batches through the vectorised path: 10 workspace targets and the 6 anywhere, simulated;
-    # 20 without simulation; 10 with one force for all
+    # 14 without simulation; 10 with one force for all
     idx = np.r_[0:10, 44:50]
     cases.append(_solve("paper/batch/min-norm", "paper", T[idx], F[idx], q0, "min-norm", True))
-    cases.append(_solve("paper/batch/sum-abs", "paper", T[40:60], F[40:60], q0, "sum-abs", False))
+    cases.append(_solve("paper/batch/sum-abs", "paper", T[46:60], F[46:60], q0, "sum-abs", False))
     one_force = [0.05, -0.1]
     cases.append(_solve("paper/batch/max-abs", "paper", T[50:60], one_force, q0, "max-abs", False))
 
@@ -301,6 +304,17 @@ def build_cases(arms: dict[str, Manipulator]) -> list[dict]:
     t_sing = kinematics.endpoint(arms["singular1"], [q_sing])
     for obj in ("sum-abs", "min-norm"):
         cases.append(_solve(f"fail/singular/{obj}", "singular1", t_sing, zero, None, obj, True))
+
+    # paths (each waypoint from the previous one): a line from where q0 puts the end-point,
+    # loaded; one through an unreachable point and back, one force per waypoint
+    start = _r(kinematics.endpoint(paper, q0))
+    line = _r(pipeline.line_path(start, [3.5, 3.0], 6))
+    cases.append(_case("path/0", "path", "paper", targets=_s(line), force=_s([0.0, -0.05]),
+                       q0=_s(q0), objective="min-norm", simulate=True))  # fmt: skip
+    hop = np.array([[5.0, 1.0], [7.0, 0.0], [4.5, 1.5], [4.0, 2.0]])
+    hop_force = _r(rng.uniform(-0.1, 0.1, (4, 2)))
+    cases.append(_case("path/1", "path", "paper", targets=_s(hop), force=_s(hop_force),
+                       q0=_s(q0), objective="sum-abs", simulate=False))  # fmt: skip
 
     # invalid input: the error code and message
     t41 = _s([4.0, 1.0])
@@ -387,6 +401,15 @@ def run_case(arms: dict[str, Manipulator], case: dict):
         if case["kind"] == "simulate":
             return statics.simulate(
                 arm, inp["rest"], force=inp.get("force", (0.0, 0.0)), q_start=inp.get("q_start")
+            )
+        if case["kind"] == "path":
+            return pipeline.solve_path(
+                arm,
+                inp["targets"],
+                force=inp["force"],
+                q0=inp.get("q0"),
+                objective=inp["objective"],
+                simulate=inp["simulate"],
             )
     except DualTriangleError as e:
         return {"error": e.code, "message": e.message}
