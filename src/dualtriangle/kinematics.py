@@ -77,11 +77,20 @@ def joint_positions(arm: Manipulator, q) -> np.ndarray:
     ----------
     arm : Manipulator
     q : array_like, shape (..., n)
+        Joint angles (rad), real; NaN entries give NaN (every function here takes ``arm``
+        and ``q`` alike).
 
     Returns
     -------
     P : ndarray, shape (..., n, 2)
         ``P_1 = (b1(1), 0)``, ``P_{i+1} = P_i + l_i (cos phi_i, sin phi_i)``.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` (every function here alike): ``arm`` not a Manipulator, ``q``
+        not real numbers, its last axis not n ("q must have 3 joint angles (one per
+        segment), shape (..., 3), got shape (2,): [0.1, 0.2]"), or an infinite entry.
     """
     q = _check_q(arm, q)
     phi = _angles(q)
@@ -93,6 +102,8 @@ def joint_positions(arm: Manipulator, q) -> np.ndarray:
 
 def endpoint(arm: Manipulator, q) -> np.ndarray:
     """End-point p(q): midpoint of the last distal triangle's base (eq. 6 for n = 3).
+
+    ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.
 
     Returns
     -------
@@ -110,6 +121,8 @@ def jacobian(arm: Manipulator, q) -> np.ndarray:
     """Analytic Jacobian ``dp/dq`` (eq. 9 generalised to n).
 
     ``J[:, i] = sum_{j >= i} l_j (-sin phi_j, cos phi_j)``.
+
+    ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.
 
     Returns
     -------
@@ -129,6 +142,8 @@ def endpoint_hessian(arm: Manipulator, q) -> np.ndarray:
 
     ``= -sum_{j >= max(a, b)} l_j (cos phi_j, sin phi_j)``.
 
+    ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.
+
     Returns
     -------
     H : ndarray, shape (..., 2, n, n)
@@ -146,6 +161,8 @@ def endpoint_hessian(arm: Manipulator, q) -> np.ndarray:
 
 def triangle_corners(arm: Manipulator, q) -> np.ndarray:
     """Corners of every triangle, for drawing and for the spring lengths.
+
+    ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.
 
     Returns
     -------
@@ -178,6 +195,8 @@ def triangle_corners(arm: Manipulator, q) -> np.ndarray:
 
 def spring_attachment_points(arm: Manipulator, q) -> np.ndarray:
     """End points of every spring.
+
+    ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.
 
     Returns
     -------
