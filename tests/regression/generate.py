@@ -45,9 +45,11 @@ numbers are to become the reference)::
 
 Regenerating is allowed only for a documented change of numbers: the commit that
 regenerates says which numbers change and why (e.g. a formula rewritten to avoid
-cancellation, changing the last bits), and the CHANGELOG / commit message records it. A
-refactoring that makes this test fail is a bug in the refactoring, not a reason to
-regenerate.
+cancellation, changing the last bits), and the CHANGELOG / commit message records it; the
+test's failure report (per field: how many floats differ, the largest absolute and relative
+difference) is what it quotes. A refactoring that makes this test fail is a bug in the
+refactoring, not a reason to regenerate. A change of representation only (e.g. a new
+result convention) is mapped back to today's in :func:`normalise`, not regenerated.
 """
 
 from __future__ import annotations
