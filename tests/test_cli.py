@@ -26,7 +26,7 @@ from dualtriangle.segment import Segment
 
 PAPER = Segment.symmetric()  # a = 1.1, b = 1, k = 1, L0 = 0.7
 ARM3 = Manipulator.symmetric(3)
-EXIT = {"invalid_parameters": 2}  # every other code exits 1
+EXIT = {"invalid_parameters": 2, "interrupted": 130}  # every other code exits 1
 
 
 def _no_nan(name):
@@ -176,6 +176,7 @@ CONTROL_KEYS = {
     "stiffness",
     "sensitivity",
     "stable",
+    "notes",
 }
 
 
@@ -187,6 +188,7 @@ def test_control_law_balances_the_torque(capsys, q, m_ext):
     for key in ("q", "m_ext", "delta", "stiffness", "sensitivity"):
         assert is_float(obj[key]), key
     assert floats(obj["rest_lengths"], 2) and isinstance(obj["stable"], bool)
+    assert obj["notes"] == []  # the paper's segment satisfies eq. (2): 0.7 > 2 (1 - 1.21) < 0
     assert obj["q"] == q and obj["m_ext"] == m_ext
     L1, L2 = obj["rest_lengths"]
     d = obj["delta"]
@@ -220,12 +222,16 @@ def test_control_law_parameters_are_absolute_and_independent(capsys):
     assert b2["delta"] != pytest.approx(base["delta"])
 
 
-def test_control_law_reports_instability_as_data(capsys):
-    # a/b = 0.5 with L0 = 1 violates eq. (2) (threshold 1.5): q = 0 is held, but unstable
+def test_control_law_reports_instability_with_the_numbers(capsys):
+    # a/b = 0.5 with L0 = 1 violates eq. (2) (threshold 1.5): q = 0 is held, but unstable, so
+    # the command fails (unstable_configuration, exit 1) and still shows the numbers
     code, obj, _ = run(capsys, "control-law", 0, "--a", 0.5, "--L0", 1.0)
-    assert code == 0 and obj["status"] == "ok"
+    assert_error(code, obj, "unstable_configuration")
+    assert set(obj) == CONTROL_KEYS | {"error"}
     assert obj["stable"] is False
     assert obj["stiffness"] == pytest.approx(1.0 - 2 * (1 - 0.25), abs=1e-12)  # K(0) = -0.5
+    assert obj["delta"] == 0.0 and obj["rest_lengths"] == [1.0, 1.0]  # eq. (4) at q = 0
+    assert len(obj["notes"]) == 1 and "eq. (2)" in obj["notes"][0] and "1.5" in obj["notes"][0]
 
 
 @pytest.mark.parametrize("factor", [1.0, 1.01, -1.0, -3.0])
@@ -274,9 +280,24 @@ def test_control_law_singular_control(capsys, tmp_path):
     code, obj, _ = run(capsys, "control-law", repr(q_sing), "--config", p)
     assert_error(code, obj, "singular_control")
     # away from it the asymmetric segment is controlled, and the answer balances the torque
+    code, obj, _ = run(capsys, "control-law", -1.7, "--config", p, "--m-ext", 0.01)
+    assert code == 0 and obj["stable"] is True
+    assert float(sg.torque(seg, -1.7, obj["rest_lengths"])) + 0.01 == pytest.approx(0, abs=1e-12)
+    # this segment fails eq. (2) (K(0) <= 0 with both rest lengths L0, by differences here):
+    # a note, not an error, where the configuration asked for is stable
+    r0 = (0.7, 0.7)
+    h = 1e-6
+    assert -(sg.torque(seg, h, r0) - sg.torque(seg, -h, r0)) / (2 * h) < 0
+    assert len(obj["notes"]) == 1 and "eq. (2)" in obj["notes"][0]
+    # at q = 0.3 the rest lengths hold the angle but K < 0 there (by differences): the command
+    # judges the configuration it produces, unstable_configuration with the numbers kept
     code, obj, _ = run(capsys, "control-law", 0.3, "--config", p, "--m-ext", 0.01)
-    assert code == 0
+    assert_error(code, obj, "unstable_configuration")
     assert float(sg.torque(seg, 0.3, obj["rest_lengths"])) + 0.01 == pytest.approx(0, abs=1e-12)
+    r = obj["rest_lengths"]
+    K_fd = -(sg.torque(seg, 0.3 + h, r) - sg.torque(seg, 0.3 - h, r)) / (2 * h)
+    assert obj["stiffness"] == pytest.approx(float(K_fd), rel=1e-6) and K_fd < 0
+    assert obj["stable"] is False
 
 
 def test_control_law_config_and_override(capsys, tmp_path):
@@ -411,8 +432,9 @@ def test_simulate_finds_an_equilibrium(capsys, rest, force, start):
     code, obj, _ = run(capsys, *argv)
     n = len(rest) // 2
     assert code == 0
-    assert set(obj) == {"status", "q", "endpoint", "stable", "hessian_eigenvalues"}
+    assert set(obj) == {"status", "q", "endpoint", "stable", "hessian_eigenvalues", "falls_to"}
     assert obj["status"] == "ok" and isinstance(obj["stable"], bool)
+    assert obj["falls_to"] == []  # a minimum: nothing to fall to
     assert (
         floats(obj["q"], n) and floats(obj["endpoint"], 2) and floats(obj["hessian_eigenvalues"], n)
     )
@@ -436,12 +458,29 @@ def test_simulate_finds_an_equilibrium(capsys, rest, force, start):
     assert obj["stable"] is bool(ev[0] > 0)
 
 
-def test_simulate_reports_instability_as_data(capsys):
+def test_simulate_reports_instability_with_the_numbers(capsys):
     # straight chain, equal rest lengths, axial compression far beyond buckling: released at
-    # the (symmetric) equilibrium it stays there, unstable
+    # the (symmetric) equilibrium it stays there, unstable: unstable_equilibrium, exit 1
     code, obj, _ = run(capsys, "simulate", "--rest-lengths", *[0.7] * 6, "--force", -3, 0)
-    assert code == 0 and obj["stable"] is False
+    assert_error(code, obj, "unstable_equilibrium")
+    assert obj["stable"] is False
     assert obj["q"] == [0.0, 0.0, 0.0] and obj["hessian_eigenvalues"][0] < 0
+    # where it falls: every entry an equilibrium (gradient ~ 0) that is a minimum (Hessian by
+    # differences positive definite), or at rest against a joint stop
+    R = np.full((3, 2), 0.7)
+    assert obj["falls_to"]
+    for f in obj["falls_to"]:
+        q = np.array(f["q"])
+        assert set(f) == {"q", "endpoint", "stable", "hessian_eigenvalues", "status"}
+        assert np.allclose(f["endpoint"], kinematics.endpoint(ARM3, q), atol=1e-12)
+        if f["status"] == "joint_limits":
+            assert np.any(np.isclose(np.abs(q), PAPER.joint_limit, atol=1e-9))
+            continue
+        assert f["status"] == "ok" and f["stable"] is True
+        assert np.linalg.norm(gradient(ARM3, q, R, (-3, 0))) < 1e-9
+        assert np.linalg.eigvalsh(fd_hessian(ARM3, q, R, (-3, 0)))[0] > 0
+    qs = [tuple(f["q"]) for f in obj["falls_to"]]
+    assert qs == sorted(qs)
 
 
 @pytest.mark.parametrize(
@@ -517,7 +556,15 @@ def objective_by_hand(name, q, q0):
 def test_ik_reaches_the_target_and_is_no_worse_than_a_dense_scan(capsys, objective, target):
     code, obj, _ = run(capsys, "ik", *target, "--q0", *PAPER_Q0, "--objective", objective)
     assert code == 0
-    assert set(obj) == {"status", "q", "objective", "objective_value", "endpoint", "branch"}
+    assert set(obj) == {
+        "status",
+        "q",
+        "objective",
+        "objective_value",
+        "endpoint",
+        "target_error",
+        "branch",
+    }
     assert obj["status"] == "ok" and obj["objective"] == objective
     assert floats(obj["q"], 3) and floats(obj["endpoint"], 2) and is_float(obj["objective_value"])
     q = np.array(obj["q"])
@@ -526,6 +573,8 @@ def test_ik_reaches_the_target_and_is_no_worse_than_a_dense_scan(capsys, objecti
     y = 2 * np.sin(q[0]) + 2 * np.sin(q[0] + q[1]) + np.sin(q.sum())
     assert np.hypot(x - target[0], y - target[1]) < 1e-12
     assert np.allclose(obj["endpoint"], [x, y], atol=1e-12)
+    # |p(q) - target| of the hand-written p(q): on the target up to rounding
+    assert is_float(obj["target_error"]) and 0 <= obj["target_error"] < 1e-12
     assert obj["objective_value"] == pytest.approx(
         objective_by_hand(objective, q, PAPER_Q0), rel=1e-12
     )
@@ -634,6 +683,7 @@ SOLVE_KEYS = {
     "hessian_eigenvalues",
     "load_margin",
     "simulated",
+    "target_error",
 }
 
 
@@ -810,19 +860,25 @@ def read_rows(path):
         return list(csv.DictReader(fh))
 
 
-def check_path_rows(rows, targets, n=3, L0=0.7):
+PATH_TAIL = ["x_end", "y_end", "target_error", "fx", "fy"]  # issue 7, after today's columns
+
+
+def check_path_rows(rows, targets, n=3, L0=0.7, force=(0.0, 0.0)):
     assert len(rows) == len(targets)
     cols = ["index", "x", "y", "status"]
     cols += [f"q{i}" for i in range(1, n + 1)] + [f"delta{i}" for i in range(1, n + 1)]
     cols += [f"L{i}{j}" for i in range(1, n + 1) for j in (1, 2)] + ["endpoint_error"]
+    cols += PATH_TAIL
     assert list(rows[0]) == cols
     arm = Manipulator.symmetric(n)
     for k, (row, t) in enumerate(zip(rows, targets, strict=True)):
         assert int(row["index"]) == k
         assert float(row["x"]) == pytest.approx(t[0], abs=1e-15)
         assert float(row["y"]) == pytest.approx(t[1], abs=1e-15)
+        # the load is part of the request: written on every row, failed or not
+        assert (float(row["fx"]), float(row["fy"])) == tuple(force)
         if row["status"] != "ok":
-            assert all(row[c] == "" for c in cols[4:])
+            assert all(row[c] == "" for c in cols[4:-2])
             continue
         q = np.array([float(row[f"q{i}"]) for i in range(1, n + 1)])
         d = np.array([float(row[f"delta{i}"]) for i in range(1, n + 1)])
@@ -830,6 +886,11 @@ def check_path_rows(rows, targets, n=3, L0=0.7):
         assert np.hypot(*(kinematics.endpoint(arm, q) - t)) < 1e-12
         assert np.allclose(L, np.stack([L0 - d, L0 + d], -1), atol=1e-15)
         assert 0 <= float(row["endpoint_error"]) < 1e-8
+        # where q puts the end-point, and its distance from the target, recomputed here
+        end = np.array([float(row["x_end"]), float(row["y_end"])])
+        assert np.allclose(end, kinematics.endpoint(arm, q), atol=1e-12)
+        assert float(row["target_error"]) == pytest.approx(np.hypot(*(end - t)), abs=1e-15)
+        assert float(row["target_error"]) < 1e-12
 
 
 def test_path_line(capsys, tmp_path):
@@ -844,12 +905,14 @@ def test_path_line(capsys, tmp_path):
         "solved": 6,
         "failed": {},
         "max_endpoint_error": obj["max_endpoint_error"],
+        "max_target_error": obj["max_target_error"],
         "file": str(out),
     }
     rows = read_rows(out)
     targets = np.linspace([5, 1], [4, 2.5], 6)
     check_path_rows(rows, targets)
     assert obj["max_endpoint_error"] == max(float(r["endpoint_error"]) for r in rows)
+    assert obj["max_target_error"] == max(float(r["target_error"]) for r in rows)
     assert err == ""  # short paths report no progress
     # each waypoint is solved from the previous one's configuration (the first from q0)
     prev = PAPER_Q0
@@ -868,7 +931,8 @@ def test_path_circle_with_load_and_progress(capsys, tmp_path):
     assert code == 0 and obj["solved"] == 60 and obj["points"] == 60
     rows = read_rows(out)
     th = 2 * np.pi * np.arange(60) / 59
-    check_path_rows(rows, np.stack([5 + 0.5 * np.cos(th), 1.5 + 0.5 * np.sin(th)], -1))
+    circle = np.stack([5 + 0.5 * np.cos(th), 1.5 + 0.5 * np.sin(th)], -1)
+    check_path_rows(rows, circle, force=(0.0, -0.02))
     assert "path: 60/60" in err  # progress for long paths on stderr
 
 
@@ -983,7 +1047,7 @@ def test_demo_writes_everything_and_confirms_every_point(capsys, tmp_path):
         assert case["max_endpoint_error"] < 1e-8
         rows = read_rows(case["file"])
         targets = np.array([[float(r["x"]), float(r["y"])] for r in rows])
-        check_path_rows(rows, targets)
+        check_path_rows(rows, targets, force=case["force"])
         rest = [float(r[f"L{i}{j}"]) for r in rows for i in (1, 2, 3) for j in (1, 2)]
         assert case["min_rest_length"] == min(rest) > 0
         # the path starts where the paper's q0 puts the end-point
@@ -1009,7 +1073,8 @@ def test_demo_passes_its_arm_to_the_figures(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(figures, "make_figures", fake_make_figures)
     code, _, _ = run(capsys, "demo", "--out", tmp_path / "d", "--points", 2, "--a", 1.0)
     assert code == 0
-    assert got == [{"arm": Manipulator.symmetric(3, a=1.0)}]
+    assert len(got) == 1 and set(got[0]) == {"arm", "progress"}
+    assert got[0]["arm"] == Manipulator.symmetric(3, a=1.0) and callable(got[0]["progress"])
 
 
 def test_demo_table_and_failure(capsys, tmp_path):

@@ -8,7 +8,11 @@ Contract (issues 2-4):
   finite; an absent value is ``null``.
 - Exit status: 0 success; 1 a well-formed request without an acceptable answer; 2 invalid input
   (``invalid_parameters``, including bad flags and bad numbers: argparse errors are turned into
-  the same JSON error object under ``--json``).
+  the same JSON error object under ``--json``); 130 interrupted (Ctrl-C, code ``interrupted``:
+  a clean message, never a traceback; what was finished is kept and said).
+- Nothing long runs silently: ``path`` shows a progress bar on a terminal (lines every few
+  seconds otherwise) and writes its CSV row by row; ``ik`` of n >= 4 segments shows the
+  progress of its multi-start solver.
 - Radians everywhere (arguments and JSON); the human-readable summaries add degrees.
 - Segment parameters ``--a --b --k --L0`` (defaults 1.1, 1, 1, 0.7, absolute and independent) and
   ``--config FILE`` (TOML, see ``examples/arm.toml`` and :mod:`dualtriangle.config`) on every
@@ -26,18 +30,25 @@ import csv
 import io
 import json
 import math
+import os
 import re
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import config as cfg
 from .errors import OK, DualTriangleError, invalid
-from .segment import control_law, equilibria
+from .segment import (
+    control_law,
+    equilibria,
+    monotonicity_threshold,
+    satisfies_monotonicity,
+    stiffness,
+)
 
 __all__ = ["build_parser", "main"]
 
@@ -51,8 +62,16 @@ DEMO_FORCE = (0.0, -0.05)
 DEMO_END_FRACTION = 0.85
 #: Waypoints of a ``path --line`` / ``--circle`` without ``--points``.
 PATH_POINTS = 20
-#: Paths with at least this many waypoints report progress on stderr.
+#: Paths with at least this many waypoints report progress on stderr every ~10 % (not on a
+#: terminal; a terminal gets a progress bar for every path).
 PROGRESS_MIN_POINTS = 50
+#: When stderr is not a terminal, a long computation writes a progress line at least this
+#: often (seconds).
+PROGRESS_INTERVAL = 5.0
+#: Exit status of a run interrupted by Ctrl-C (128 + SIGINT, the shell's convention).
+EXIT_INTERRUPTED = 130
+#: A target error at most this (in units of b) is "on the target" in the text output.
+ON_TARGET = 1e-9
 
 
 # --------------------------------------------------------------------------------------
@@ -144,7 +163,14 @@ def _common_options() -> argparse.ArgumentParser:
     return p
 
 
-def _arm_options(*, q0: bool = True, objective: bool = True, force: bool = True, segments=True):
+def _arm_options(
+    *,
+    q0: bool = True,
+    objective: bool = True,
+    force: bool = True,
+    segments=True,
+    force_help: str = "end-point force (default 0 0)",
+):
     p = _Parser(add_help=False)
     g = p.add_argument_group("manipulator and request")
     if segments:
@@ -181,7 +207,7 @@ def _arm_options(*, q0: bool = True, objective: bool = True, force: bool = True,
             nargs=2,
             default=None,
             metavar=("FX", "FY"),
-            help="end-point force (default 0 0)",
+            help=force_help,
         )
     return p
 
@@ -196,7 +222,10 @@ def build_parser() -> argparse.ArgumentParser:
             "segments (Zhao, Pashkevich, Klimchik, Chablat). Angles in radians; lengths in "
             "units of b. Every subcommand takes --json."
         ),
-        epilog="Exit status: 0 success, 1 no acceptable answer, 2 invalid input.",
+        epilog=(
+            "Exit status: 0 success, 1 no acceptable answer, 2 invalid input, 130 interrupted "
+            "(Ctrl-C)."
+        ),
     )
     # accepted before the subcommand too (the output mode is read from argv by main())
     parser.add_argument("--json", dest="json_anywhere", action="store_true", help=argparse.SUPPRESS)
@@ -219,7 +248,10 @@ def build_parser() -> argparse.ArgumentParser:
         "equilibria",
         parents=[common],
         help="all equilibria of one segment for given rest lengths",
-        description="All equilibria M(q) + M_ext = 0 inside the joint limits, sorted by q.",
+        description=(
+            "All equilibria M(q) + M_ext = 0 inside the joint limits, sorted by q. The rest "
+            "lengths are given, so --L0 does not act here."
+        ),
     )
     p.add_argument(
         "--rest-lengths",
@@ -247,7 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     p.add_argument(
-        "--out", default="figures", metavar="DIR", help="output folder (default figures)"
+        "--out",
+        default="figures",
+        metavar="DIR",
+        help="output folder (default figures); created if missing, its parent must exist",
     )
     p.add_argument(
         "--only",
@@ -266,6 +301,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("x", type=_finite, metavar="X", help="target end-point x (units of b)")
     p.add_argument("y", type=_finite, metavar="Y", help="target end-point y (units of b)")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress on stderr (shown for n >= 4 segments, the multi-start solver)",
+    )
     p.set_defaults(handler=_cmd_ik)
 
     p = sub.add_parser(
@@ -285,7 +325,11 @@ def build_parser() -> argparse.ArgumentParser:
         "simulate",
         parents=[common, _arm_options(q0=False, objective=False, segments=False)],
         help="equilibrium the chain settles into for given rest lengths",
-        description="Forward statics: release the chain from --q-start and find its equilibrium.",
+        description=(
+            "Forward statics: release the chain from --q-start and find its equilibrium. An "
+            "equilibrium that is not a minimum is unstable_equilibrium (exit 1), with where the "
+            "chain falls from it (falls_to). The rest lengths are given, so --L0 does not act."
+        ),
     )
     p.add_argument(
         "--rest-lengths",
@@ -315,9 +359,28 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     shape = p.add_mutually_exclusive_group(required=True)
-    shape.add_argument("--line", type=_finite, nargs=4, metavar=("X0", "Y0", "X1", "Y1"))
-    shape.add_argument("--circle", type=_finite, nargs=3, metavar=("CX", "CY", "R"))
-    shape.add_argument("--csv", metavar="FILE", help="waypoints, header x,y")
+    shape.add_argument(
+        "--line",
+        type=_finite,
+        nargs=4,
+        metavar=("X0", "Y0", "X1", "Y1"),
+        help="waypoints equally spaced on the straight line from (X0, Y0) to (X1, Y1), both "
+        "ends included",
+    )
+    shape.add_argument(
+        "--circle",
+        type=_finite,
+        nargs=3,
+        metavar=("CX", "CY", "R"),
+        help="waypoints on the circle of centre (CX, CY) and radius R, counter-clockwise from "
+        "(CX + R, CY) and back to it (closed: the last waypoint is the first)",
+    )
+    shape.add_argument(
+        "--csv",
+        metavar="FILE",
+        help="waypoints from a CSV file with a header naming columns x and y (every row has "
+        "the header's number of fields)",
+    )
     p.add_argument(
         "--points",
         type=_int_at_least(2),
@@ -325,22 +388,50 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help=f"waypoints on a line or circle (default {PATH_POINTS}); not with --csv",
     )
-    p.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file to write")
-    p.add_argument("--no-progress", action="store_true", help="no progress on stderr")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE.csv",
+        help="CSV file to write, row by row as the waypoints are solved (its folder must exist; "
+        "not the --csv input)",
+    )
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress on stderr (a bar on a terminal, else a line every few seconds)",
+    )
     p.set_defaults(handler=_cmd_path)
 
     p = sub.add_parser(
         "demo",
-        parents=[common, _arm_options(objective=True, force=True, q0=True)],
+        parents=[
+            common,
+            _arm_options(
+                objective=True,
+                force=True,
+                q0=True,
+                force_help=(
+                    "end-point force of the loaded run (default "
+                    f"{DEMO_FORCE[0]:g} {DEMO_FORCE[1]:g}, or the --config file's force); the "
+                    "unloaded run has none"
+                ),
+            ),
+        ],
         help="the paper's 3-segment example along a path, unloaded and loaded (start here)",
         description=(
-            "The paper's example (a/b = 1.1, L0/b = 0.7, q0 = (-0.1, 0.1, 0.1)) moved along an "
-            "arc, unloaded and under an end-point force, every waypoint confirmed by the "
-            "statics simulator; writes the path CSVs and figures to --out."
+            "The paper's example (a/b = 1.1, L0/b = 0.7, q0 = (-0.1, 0.1, 0.1)) moved along a "
+            "straight line, from the end-point at q0 to the point at "
+            f"{DEMO_END_FRACTION:g} of the reach from joint 1 at 45 degrees, first unloaded, "
+            f"then under the end-point force F = ({DEMO_FORCE[0]:g}, {DEMO_FORCE[1]:g}) "
+            "(--force), every waypoint confirmed by the statics simulator; writes the path "
+            "CSVs and figures to --out."
         ),
     )
     p.add_argument(
-        "--out", default=DEMO_DIR, metavar="DIR", help=f"output folder (default {DEMO_DIR})"
+        "--out",
+        default=DEMO_DIR,
+        metavar="DIR",
+        help=f"output folder (default {DEMO_DIR}); created if missing, its parent must exist",
     )
     p.add_argument(
         "--points",
@@ -368,11 +459,27 @@ class _Report:
     payload: dict
     text: str
     exit_code: int = 0
-    extra_files: list = field(default_factory=list)
+
+
+class _Interrupted(Exception):
+    """Ctrl-C inside a command that says what it finished (rows written, files kept)."""
+
+    def __init__(self, message: str, extra: dict | None = None):
+        super().__init__(message)
+        self.message = message
+        self.extra = extra or {}
 
 
 def _exit_for(code: str) -> int:
-    return 2 if code == "invalid_parameters" else 1
+    if code == "invalid_parameters":
+        return 2
+    if code == "interrupted":
+        return EXIT_INTERRUPTED
+    return 1
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
 
 
 # NumPy >= 2 writes scalars as np.float64(1.5) in repr(); messages are for people.
@@ -465,19 +572,41 @@ def _failure(result, what: str) -> _Report | None:
 # control-law, equilibria (segment model, issue 2)
 
 
+def _eq2_note(seg) -> str:
+    """Why a segment fails eq. (2), with the numbers (a note, not an error, for control-law)."""
+    tail = (
+        "; the configuration asked for is judged by its own stiffness K (a bent configuration "
+        "can be stable where the straight one is not)"
+    )
+    if seg.is_symmetric:
+        thr = monotonicity_threshold(seg.a1, seg.b1)
+        return (
+            f"eq. (2) fails for this segment: L0 = {_fmt(seg.L0, 10)} <= 2b(1 - (a/b)^2) = "
+            f"{_fmt(thr, 10)} (a = {_fmt(seg.a1, 10)}, b = {_fmt(seg.b1, 10)}): with equal rest "
+            "lengths the straight pose q = 0 is not stable" + tail
+        )
+    K0 = float(stiffness(seg, 0.0, seg.rest_lengths_nominal))
+    return (
+        "eq. (2) fails for this segment: its stiffness at q = 0 with both rest lengths "
+        f"L0 = {_fmt(seg.L0, 10)} is K = {_fmt(K0, 10)} <= 0" + tail
+    )
+
+
 def _cmd_control_law(args) -> _Report:
     seg = _segment(args, _config(args))
     res = control_law(seg, args.q, args.m_ext)
-    bad = _failure(res, "control law")
-    if bad is not None:
-        return bad
+    status, message = _status_of(res)
+    # the segment command judges the configuration it produces (K <= 0 there is
+    # unstable_configuration, numbers kept); the other failures have no numbers to show
+    if status not in (OK, "unstable_configuration"):
+        return _error_report(status, message or f"control law failed: {status}")
+    notes = [] if satisfies_monotonicity(seg) else [_eq2_note(seg)]
     delta = float(res.delta)
     rest = [float(x) for x in res.rest_lengths]
     K = float(res.stiffness)
     S = float(res.sensitivity)
     stable = bool(res.stable)
     payload = {
-        "status": "ok",
         "q": float(res.q),
         "m_ext": float(res.m_ext),
         "delta": delta,
@@ -485,20 +614,22 @@ def _cmd_control_law(args) -> _Report:
         "stiffness": K,
         "sensitivity": S,
         "stable": stable,
+        "notes": notes,
     }
-    text = "\n".join(
-        [
-            f"control law at q = {_fmt(args.q)} rad ({_deg(args.q)} deg), "
-            f"M_ext = {_fmt(args.m_ext)}",
-            f"  Delta          = {_fmt(delta, 10)}",
-            f"  rest lengths   = L1_0 {_fmt(rest[0], 10)}, L2_0 {_fmt(rest[1], 10)}",
-            f"  stiffness K    = {_fmt(K, 10)} "
-            f"({'stable' if stable else 'NOT stable'}: K > 0 required)",
-            f"  sensitivity    = dDelta/dq {_fmt(S, 10)}",
-            f"  joint limit    = |q| < {_fmt(seg.joint_limit)} rad ({_deg(seg.joint_limit)} deg)",
-        ]
-    )
-    return _Report(payload, text)
+    lines = [
+        f"control law at q = {_fmt(args.q)} rad ({_deg(args.q)} deg), M_ext = {_fmt(args.m_ext)}",
+        f"  Delta          = {_fmt(delta, 10)}",
+        f"  rest lengths   = L1_0 {_fmt(rest[0], 10)}, L2_0 {_fmt(rest[1], 10)}",
+        f"  stiffness K    = {_fmt(K, 10)} "
+        f"({'stable' if stable else 'NOT stable'}: K > 0 required)",
+        f"  sensitivity    = dDelta/dq {_fmt(S, 10)}",
+        f"  joint limit    = |q| < {_fmt(seg.joint_limit)} rad ({_deg(seg.joint_limit)} deg)",
+    ]
+    lines += [f"  note: {n}" for n in notes]
+    text = "\n".join(lines)
+    if status == OK:
+        return _Report({"status": "ok", **payload}, text)
+    return _error_report(status, message, extra=payload, text=text)
 
 
 def _cmd_equilibria(args) -> _Report:
@@ -558,24 +689,34 @@ def _cmd_figures(args) -> _Report:
                 )
             which.append(int(w) if w.isdigit() else w)
 
+    out = _out_folder(args.out)
     notes: list[str] = []
+    done: list[str] = []
 
     def progress(item):
-        # make_figures reports each file written (a Path) and each figure skipped or drawn
-        # with substituted parameters (a str)
+        # make_figures reports each file written (a Path) and each figure skipped, drawn with
+        # substituted parameters or affected by eq. (2) failing (a str)
         if isinstance(item, str):
             notes.append(item)
             print(f"figures: {item}", file=sys.stderr, flush=True)
         else:
+            done.append(str(item))
             print(f"figures: wrote {item}", file=sys.stderr, flush=True)
 
     try:
-        written = make_figures(Path(args.out), which=which, progress=progress, arm=arm)
+        # make_figures creates the folder itself once the request is valid (its parent exists,
+        # checked above, so nothing but the folder is created)
+        written = make_figures(out, which=which, progress=progress, arm=arm)
     except OSError as exc:
         raise _cannot_write(exc.filename or args.out, exc) from None
+    except KeyboardInterrupt:
+        raise _Interrupted(
+            f"interrupted (Ctrl-C) after {_plural(len(done), 'figure file')} written to {out}",
+            extra={"files": done, "notes": notes},
+        ) from None
     files = [str(f) for f in written]
     payload = {"status": "ok", "files": files, "notes": notes}
-    text = f"wrote {len(files)} files:\n" + "\n".join(f"  {f}" for f in files)
+    text = f"wrote {_plural(len(files), 'file')}:\n" + "\n".join(f"  {f}" for f in files)
     if notes:
         text += "\nnotes:\n" + "\n".join(f"  {n}" for n in notes)
     return _Report(payload, text)
@@ -585,6 +726,19 @@ def _cmd_figures(args) -> _Report:
 # ik (issue 3)
 
 
+def _target_words(target_error: float, b: float, what: str = "the end-point") -> str:
+    """The target error in words: on the target, or how far from it (in units of b)."""
+    if not math.isfinite(target_error):
+        return f"{what}: no target error (no configuration)"
+    if target_error <= ON_TARGET * b:
+        return f"{what} is on the target (target error {_fmt(target_error, 3)})"
+    unit = "b" if b == 1.0 else f"(= {_fmt(target_error / b, 3)} b)"
+    return (
+        f"{what} lands {_fmt(target_error, 3)}{' ' + unit} from the target "
+        f"(target error |p(q) - target|)"
+    )
+
+
 def _cmd_ik(args) -> _Report:
     from .redundancy import ik
 
@@ -592,22 +746,30 @@ def _cmd_ik(args) -> _Report:
     arm = _arm(args, config)
     q0 = cfg.resolve_q0(config, args.q0, arm)
     objective = cfg.resolve_objective(config, args.objective)
-    res = ik(arm, (args.x, args.y), q0=q0, objective=objective)
+    progress = _SolverProgress("ik", enabled=not args.no_progress)
+    try:
+        # n >= 4 runs a multi-start SLSQP that can take minutes: it reports every iteration
+        res = ik(arm, (args.x, args.y), q0=q0, objective=objective, progress=progress)
+    finally:
+        progress.close()
     bad = _failure(res, "inverse kinematics")
     if bad is not None:
         return bad
     q = np.asarray(res.q, dtype=float)
-    branch = getattr(res, "branch", None)
-    branch = None if (branch is None or arm.n != 3) else int(branch)
+    # IKResult.branch: +1 / -1 for n = 3, 0 otherwise (no branch: null in JSON)
+    branch = int(res.branch) if arm.n == 3 else None
     endpoint = np.asarray(res.endpoint, dtype=float)
+    target_error = float(res.target_error)
     payload = {
         "status": "ok",
         "q": q,
         "objective": str(res.objective),
         "objective_value": float(res.objective_value),
         "endpoint": endpoint,
+        "target_error": target_error,
         "branch": branch,
     }
+    what = "the linearized step (eq. 16)" if res.objective == "linearized" else "the end-point"
     text = "\n".join(
         [
             f"ik to ({_fmt(args.x)}, {_fmt(args.y)}), objective {res.objective}"
@@ -616,6 +778,7 @@ def _cmd_ik(args) -> _Report:
             "    = " + "(" + ", ".join(_deg(x) for x in q) + ") deg",
             f"  objective value = {_fmt(res.objective_value, 10)}",
             f"  end-point = {_vec(endpoint, 12)}",
+            "  " + _target_words(target_error, arm.length_scale, what),
         ]
     )
     return _Report(payload, text)
@@ -635,6 +798,7 @@ def _solution_payload(sol) -> dict:
         "delta": np.asarray(sol.delta, dtype=float),
         "rest_lengths": np.asarray(sol.rest_lengths, dtype=float),
         "endpoint": np.asarray(sol.endpoint, dtype=float),
+        "target_error": float(sol.target_error),
         "stable": bool(sol.stable),
         "hessian_eigenvalues": np.asarray(sol.hessian_eigenvalues, dtype=float),
         "load_margin": None if margin is None or not np.isfinite(margin) else float(margin),
@@ -646,7 +810,7 @@ def _solution_payload(sol) -> dict:
     }
 
 
-def _solution_text(p: dict, target, force, objective) -> str:
+def _solution_text(p: dict, target, force, objective, b: float) -> str:
     lines = [
         f"solve: end-point ({_fmt(target[0])}, {_fmt(target[1])}) under force "
         f"({_fmt(force[0])}, {_fmt(force[1])}), objective {objective}",
@@ -664,6 +828,12 @@ def _solution_text(p: dict, target, force, objective) -> str:
     margin = p["load_margin"]
     lines += [
         f"  end-point {_vec(p['endpoint'], 12)}",
+        "  "
+        + _target_words(
+            p["target_error"],
+            b,
+            "the linearized step (eq. 16)" if objective == "linearized" else "the end-point",
+        ),
         f"  stable: smallest Hessian eigenvalue {_fmt(np.min(ev))} > 0",
         "  load margin: "
         + (
@@ -691,7 +861,8 @@ def _cmd_solve(args) -> _Report:
     if bad is not None:
         return bad
     payload = _solution_payload(sol)
-    return _Report(payload, _solution_text(payload, (args.x, args.y), force, objective))
+    text = _solution_text(payload, (args.x, args.y), force, objective, arm.length_scale)
+    return _Report(payload, text)
 
 
 # --------------------------------------------------------------------------------------
@@ -722,61 +893,143 @@ def _cmd_simulate(args) -> _Report:
     q_start = cfg.resolve_q0(config, args.q_start, arm, flag="--q-start")
     force = cfg.resolve_force(config, args.force)
     res = simulate(arm, np.reshape(r, (n, 2)), force=force, q_start=q_start)
-    bad = _failure(res, "simulation")
-    if bad is not None:
-        return bad
+    status, message = _status_of(res)
+    # an equilibrium that is not a minimum keeps its numbers and where the chain falls from it
+    if status not in (OK, "unstable_equilibrium"):
+        return _error_report(status, message or f"simulation failed: {status}")
     q = np.asarray(res.q, dtype=float)
     ev = np.asarray(res.hessian_eigenvalues, dtype=float)
+    falls_to = [
+        {
+            "q": np.asarray(f.q, dtype=float),
+            "endpoint": np.asarray(f.endpoint, dtype=float),
+            "stable": bool(f.stable),
+            "hessian_eigenvalues": np.asarray(f.hessian_eigenvalues, dtype=float),
+            "status": str(f.status),
+        }
+        for f in res.falls_to
+    ]
     payload = {
-        "status": "ok",
         "q": q,
         "endpoint": np.asarray(res.endpoint, dtype=float),
         "stable": bool(res.stable),
         "hessian_eigenvalues": ev,
+        "falls_to": falls_to,
     }
-    text = "\n".join(
-        [
-            f"simulate: {n} segment{'s' if n != 1 else ''}, "
-            f"force ({_fmt(force[0])}, {_fmt(force[1])}), released from "
-            + ("the straight pose" if q_start is None else _vec(q_start)),
-            "  q = " + _vec(q, 10) + " rad",
-            "    = (" + ", ".join(_deg(x) for x in q) + ") deg",
-            f"  end-point = {_vec(payload['endpoint'], 12)}",
-            f"  {'stable' if payload['stable'] else 'NOT stable'}: "
-            f"Hessian eigenvalues {_vec(ev, 4)}",
-        ]
-    )
-    return _Report(payload, text)
+    lines = [
+        f"simulate: {_plural(n, 'segment')}, "
+        f"force ({_fmt(force[0])}, {_fmt(force[1])}), released from "
+        + ("the straight pose" if q_start is None else _vec(q_start)),
+        "  q = " + _vec(q, 10) + " rad",
+        "    = (" + ", ".join(_deg(x) for x in q) + ") deg",
+        f"  end-point = {_vec(payload['endpoint'], 12)}",
+        f"  {'stable' if payload['stable'] else 'NOT stable'}: Hessian eigenvalues {_vec(ev, 4)}",
+    ]
+    if status == "unstable_equilibrium":
+        lines.append(
+            "  an equilibrium that is not a minimum; released from it (1e-6 rad along each "
+            f"eigenvector of a non-positive eigenvalue) the chain falls to "
+            f"{_plural(len(falls_to), 'end point')}:"
+        )
+        for f in falls_to:
+            lines.append(
+                f"    q = {_vec(f['q'], 10)} rad, end-point {_vec(f['endpoint'], 8)}, "
+                + ("stable" if f["stable"] else "NOT stable")
+                + (f" ({f['status']})" if f["status"] != OK else "")
+            )
+    text = "\n".join(lines)
+    if status == OK:
+        return _Report({"status": "ok", **payload}, text)
+    return _error_report(status, message, extra=payload, text=text)
 
 
 # --------------------------------------------------------------------------------------
 # path (issue 4)
 
 
-class _Progress:
-    """Progress of a long path on stderr: a rewritten line on a terminal, else every ~10 %."""
+def _is_tty(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
-    def __init__(self, label: str, stream=None, enabled: bool = True):
+
+class _PathProgress:
+    """Progress of a path on stderr, passed to :func:`pipeline.solve_path` as ``progress(i, n)``.
+
+    On a terminal a tqdm bar with rate and time left (every path); otherwise a line every ~10 %
+    of a long path (at least :data:`PROGRESS_MIN_POINTS` waypoints) and at least every
+    :data:`PROGRESS_INTERVAL` seconds, so that a log shows that a slow path is alive.
+    """
+
+    def __init__(self, label: str, total: int, enabled: bool = True, stream=None):
+        self.label = label
+        self.total = total
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled
+        self.bar = None
+        self.t0 = self.t_last = time.perf_counter()
+        self.last = -1
+        if enabled and _is_tty(self.stream):
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=label, unit="waypoint", file=self.stream)
+
+    def __call__(self, i: int, n: int) -> None:
+        if not self.enabled:
+            return
+        done = min(i + 1, n)
+        if self.bar is not None:
+            self.bar.update(done - self.bar.n)
+            return
+        now = time.perf_counter()
+        step = max(1, n // 10)
+        by_share = n >= PROGRESS_MIN_POINTS and (done >= n or done // step != self.last)
+        if by_share or now - self.t_last >= PROGRESS_INTERVAL:
+            self.last = done // step
+            self.t_last = now
+            print(f"{self.label}: {done}/{n} ({now - self.t0:.1f} s)", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+class _SolverProgress:
+    """Progress of one long solve (``redundancy.ik``'s ``progress(i_start, n_starts, nit)``).
+
+    On a terminal a rewritten status line; otherwise a line at least every
+    :data:`PROGRESS_INTERVAL` seconds. ``i_start`` counts from 0 (as ``solve_path``'s ``i``).
+    """
+
+    def __init__(self, label: str, enabled: bool = True, stream=None):
         self.label = label
         self.stream = sys.stderr if stream is None else stream
         self.enabled = enabled
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.t0 = time.perf_counter()
-        self.last = -1
+        self.tty = _is_tty(self.stream)
+        self.t0 = self.t_last = time.perf_counter()
+        self.shown = False
 
-    def __call__(self, i: int, n: int) -> None:
-        if not self.enabled or n < PROGRESS_MIN_POINTS:
+    def __call__(self, i_start: int, n_starts: int, nit: int) -> None:
+        if not self.enabled:
             return
-        done = i + 1 if i < n else n
+        now = time.perf_counter()
+        line = (
+            f"{self.label}: start {i_start + 1}/{n_starts}, {_plural(nit, 'iteration')} "
+            f"({now - self.t0:.1f} s)"
+        )
         if self.tty:
-            end = "\n" if done >= n else ""
-            print(f"\r{self.label}: {done}/{n}", end=end, file=self.stream, flush=True)
-            return
-        step = max(1, n // 10)
-        if done >= n or done // step != self.last:
-            self.last = done // step
-            dt = time.perf_counter() - self.t0
-            print(f"{self.label}: {done}/{n} ({dt:.1f} s)", file=self.stream, flush=True)
+            if now - self.t_last >= 0.1 or not self.shown:
+                print(f"\r{line}\033[K", end="", file=self.stream, flush=True)
+                self.t_last, self.shown = now, True
+        elif now - self.t_last >= PROGRESS_INTERVAL:
+            print(line, file=self.stream, flush=True)
+            self.t_last, self.shown = now, True
+
+    def close(self) -> None:
+        if self.tty and self.shown:
+            print(file=self.stream, flush=True)  # end the rewritten line
 
 
 def _read_waypoints(path: str) -> np.ndarray:
@@ -801,9 +1054,15 @@ def _read_waypoints(path: str) -> np.ndarray:
     ix, iy = names.index("x"), names.index("y")
     points = []
     for lineno, row in rows[1:]:
+        # a row with more or fewer fields than the header is a broken file, not a waypoint
+        if len(row) != len(header):
+            raise invalid(
+                f"--csv {path} line {lineno}: {_plural(len(row), 'field')}, but the header "
+                f"(line {head_line}) has {len(header)}: {row!r}"
+            )
         xy = []
         for col, j in (("x", ix), ("y", iy)):
-            cell = row[j].strip() if j < len(row) else ""
+            cell = row[j].strip()
             try:
                 v = float(cell)
             except ValueError:
@@ -829,6 +1088,8 @@ def _csv_columns(n: int) -> list[str]:
     cols += [f"delta{i}" for i in range(1, n + 1)]
     cols += [f"L{i}{j}" for i in range(1, n + 1) for j in (1, 2)]
     cols.append("endpoint_error")
+    # issue 7: where q puts the end-point and how far that is from the target, then the load
+    cols += ["x_end", "y_end", "target_error", "fx", "fy"]
     return cols
 
 
@@ -837,102 +1098,160 @@ def _cell(x) -> str:
     return repr(x + 0.0) if math.isfinite(x) else ""
 
 
-def _path_arrays(res, n: int, m: int) -> dict:
-    """Per-waypoint arrays of a path result, whatever their container (PathResult or batch)."""
-    status = np.asarray(res.status, dtype=object).reshape(m)
-    q = np.asarray(res.q, dtype=float).reshape(m, n)
-    delta = np.asarray(res.delta, dtype=float).reshape(m, n)
-    rest = np.asarray(res.rest_lengths, dtype=float).reshape(m, n, 2)
-    sim = getattr(res, "simulated", None)
-    err = getattr(res, "endpoint_error", None)
-    if err is None and sim is not None:
-        err = sim.endpoint_error
-    err = np.asarray(err, dtype=float).reshape(m)
-    margin = np.asarray(getattr(res, "load_margin", np.full(m, np.nan)), dtype=float).reshape(m)
-    return {
-        "status": status,
-        "q": q,
-        "delta": delta,
-        "rest_lengths": rest,
-        "endpoint_error": err,
-        "load_margin": margin,
-    }
-
-
 def _cannot_write(path, exc: OSError) -> DualTriangleError:
     return invalid(f"--out: cannot write {str(path)!r}: {exc.strerror or exc}")
 
 
-def _write_path_csv(path: Path, targets: np.ndarray, arr: dict, n: int) -> None:
+def _out_file(text: str) -> Path:
+    """``--out FILE``: its folder must exist (nothing is created but the file itself)."""
+    out = Path(text)
+    if out.is_dir():
+        raise invalid(f"--out must be a file name, got the folder {text!r}")
+    folder = out.parent
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise invalid(f"--out: cannot write {text!r}: the folder {str(folder)!r} {what}")
+    if not os.access(folder, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise invalid(f"--out: cannot write {text!r}: permission denied")
+    return out
+
+
+def _out_folder(text: str) -> Path:
+    """``--out DIR`` of demo / figures: only the folder itself may be created, not its parents."""
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise invalid(f"--out must be a folder, got the file {text!r}")
+    if not out.exists() and not out.parent.is_dir():
+        raise invalid(
+            f"--out: cannot create {text!r}: its parent folder {str(out.parent)!r} does not "
+            "exist (only the output folder itself is created)"
+        )
+    return out
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """The same file, however spelled (relative, '..', symbolic or hard links)."""
     try:
-        _write_path_csv_unchecked(path, targets, arr, n)
-    except OSError as exc:
-        raise _cannot_write(path, exc) from None
+        if a.resolve() == b.resolve():
+            return True
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
-def _write_path_csv_unchecked(path: Path, targets: np.ndarray, arr: dict, n: int) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(_csv_columns(n))
-        for i, (x, y) in enumerate(targets):
-            ok = arr["status"][i] == OK
-            row = [str(i), _cell(x), _cell(y), str(arr["status"][i])]
-            vals = np.concatenate(
-                [
-                    arr["q"][i],
-                    arr["delta"][i],
-                    arr["rest_lengths"][i].ravel(),
-                    [arr["endpoint_error"][i]],
-                ]
-            )
-            # a failed waypoint has no answer: its numbers are left empty, not made up
-            row += [_cell(v) if ok else "" for v in vals]
-            w.writerow(row)
+class _CsvRows:
+    """The path CSV, written row by row as :func:`pipeline.solve_path` reports each waypoint.
+
+    The file is opened (and the header written) with the first finished waypoint, so an
+    invalid request or an interruption before it leaves an existing file alone; every row is
+    flushed, so an interrupted run keeps every finished row.
+    """
+
+    def __init__(self, path: Path, n: int):
+        self.path = path
+        self.n = n
+        self.count = 0
+        self.fh = None
+        self.writer = None
+
+    def __call__(self, k: int, sol) -> None:  # on_waypoint(k, sol: SolveResult)
+        try:
+            if self.fh is None:
+                self.fh = self.path.open("w", newline="", encoding="utf-8")
+                self.writer = csv.writer(self.fh)
+                self.writer.writerow(_csv_columns(self.n))
+            self.writer.writerow(self._row(k, sol))
+            self.fh.flush()
+        except OSError as exc:
+            raise _cannot_write(self.path, exc) from None
+        self.count += 1
+
+    @staticmethod
+    def _row(k: int, sol) -> list[str]:
+        x, y = (float(v) for v in np.asarray(sol.target, dtype=float))
+        ok = sol.status == OK
+        row = [str(k), _cell(x), _cell(y), str(sol.status)]
+        sim = sol.simulated
+        vals = np.concatenate(
+            [
+                np.ravel(sol.q),
+                np.ravel(sol.delta),
+                np.ravel(sol.rest_lengths),
+                [sim.endpoint_error if sim is not None else math.nan],
+                np.ravel(sol.endpoint),
+                [sol.target_error],
+            ]
+        ).astype(float)
+        # a failed waypoint has no answer: its numbers are left empty, not made up
+        row += [_cell(v) if ok else "" for v in vals]
+        # the load is part of the request, written for every waypoint
+        row += [_cell(v) for v in np.asarray(sol.force, dtype=float)]
+        return row
+
+    def close(self) -> None:
+        if self.fh is not None:
+            self.fh.close()
 
 
 @dataclass
 class _PathRun:
-    targets: np.ndarray
-    arrays: dict
+    result: object  # pipeline.PathResult
     summary: dict
     first_error: tuple[str, str] | None
 
 
 def _run_path(arm, targets, force, q0, objective, out: Path, progress) -> _PathRun:
+    """Solve a path into the CSV ``out`` (row by row); the summary is PathResult's own counts."""
     from .pipeline import solve_path
 
-    res = solve_path(
-        arm, targets, force=force, q0=q0, objective=objective, simulate=True, progress=progress
-    )
     m = len(targets)
-    arr = _path_arrays(res, arm.n, m)
-    _write_path_csv(out, targets, arr, arm.n)
-    ok = arr["status"] == OK
-    failed: dict[str, int] = {}
-    for s in arr["status"][~ok]:
-        failed[str(s)] = failed.get(str(s), 0) + 1
-    errs = arr["endpoint_error"][ok]
+    rows = _CsvRows(out, arm.n)
+    try:
+        res = solve_path(
+            arm,
+            targets,
+            force=force,
+            q0=q0,
+            objective=objective,
+            simulate=True,
+            progress=progress,
+            on_waypoint=rows,
+        )
+    except KeyboardInterrupt:
+        raise _Interrupted(
+            f"interrupted (Ctrl-C) after {rows.count} of {m} waypoints: "
+            + (
+                f"{_plural(rows.count, 'row')} written to {out}"
+                if rows.count
+                else f"nothing written to {out}"
+            ),
+            extra={"points": m, "written": rows.count, "file": str(out)},
+        ) from None
+    finally:
+        rows.close()
+        progress.close()
+    te = np.asarray(res.target_error, dtype=float)[np.asarray(res.success, dtype=bool)]
+    te = te[np.isfinite(te)]
     summary = {
         "points": m,
-        "solved": int(ok.sum()),
-        "failed": failed,
-        "max_endpoint_error": float(errs.max()) if errs.size else None,
+        "solved": int(res.n_solved),
+        "failed": dict(res.failures),
+        "max_endpoint_error": res.max_endpoint_error,
+        "max_target_error": float(te.max()) if te.size else None,
         "file": str(out),
     }
     first = None
-    if not ok.all():
-        i = int(np.flatnonzero(~ok)[0])
-        code = str(arr["status"][i])
-        msgs = getattr(res, "messages", None)
-        detail = str(np.asarray(msgs, dtype=object).reshape(m)[i]) if msgs is not None else ""
-        x, y = (float(v) for v in targets[i])
+    if res.n_failed:
+        i = int(np.flatnonzero(~np.asarray(res.success, dtype=bool))[0])
+        code = str(res.status[i])
+        detail = str(res.messages[i])
+        x, y = (float(v) for v in res.targets[i])
         first = (
             code,
             f"waypoint {i} at ({x!r}, {y!r}) failed: {detail or code}; "
-            f"{summary['solved']} of {m} waypoints solved",
+            f"{res.n_solved} of {m} waypoints solved",
         )
-    return _PathRun(targets, arr, summary, first)
+    return _PathRun(res, summary, first)
 
 
 def _targets(args) -> np.ndarray:
@@ -955,24 +1274,41 @@ def _targets(args) -> np.ndarray:
     return _read_waypoints(args.csv)
 
 
+def _path_target_words(max_target_error, b: float, objective: str) -> str:
+    if max_target_error is None:
+        return ""
+    if max_target_error <= ON_TARGET * b:
+        return f"; on every target (largest target error {_fmt(max_target_error, 3)})"
+    unit = "b" if b == 1.0 else f"(= {_fmt(max_target_error / b, 3)} b)"
+    return (
+        f"; {objective} lands up to {_fmt(max_target_error, 3)} {unit} from its targets "
+        "(largest target error)"
+    )
+
+
 def _cmd_path(args) -> _Report:
     config = _config(args)
     arm = _arm(args, config)
     q0 = cfg.resolve_q0(config, args.q0, arm)
     force = cfg.resolve_force(config, args.force)
     objective = cfg.resolve_objective(config, args.objective)
-    out = Path(args.out)
-    if out.exists() and out.is_dir():
-        raise invalid(f"--out must be a file name, got the folder {args.out!r}")
+    out = _out_file(args.out)
+    if args.csv is not None and _same_file(Path(args.csv), out):
+        raise invalid(
+            f"--out {args.out!r} is the --csv input {args.csv!r}: writing it would destroy the "
+            "waypoints; choose another --out"
+        )
     targets = _targets(args)
-    run = _run_path(
-        arm, targets, force, q0, objective, out, _Progress("path", enabled=not args.no_progress)
-    )
+    progress = _PathProgress("path", len(targets), enabled=not args.no_progress)
+    run = _run_path(arm, targets, force, q0, objective, out, progress)
     s = run.summary
+    b = arm.length_scale
     text = (
         f"path: {s['points']} waypoints, {s['solved']} solved"
         + (f", failed {s['failed']}" if s["failed"] else "")
-        + f"; largest end-point error {_fmt(s['max_endpoint_error'], 3)}; wrote {s['file']}"
+        + f"; largest end-point error {_fmt(s['max_endpoint_error'], 3)}"
+        + _path_target_words(s["max_target_error"], b, objective)
+        + f"; wrote {s['file']}"
     )
     if run.first_error is None:
         return _Report({"status": "ok", **s}, text)
@@ -1008,8 +1344,8 @@ def _demo_figure(arm, runs: dict, out: Path) -> Path:
 
     fig, axes = plt.subplots(1, len(runs), figsize=(6.5 * len(runs), 5.2), squeeze=False)
     for ax, (name, (run, force)) in zip(axes[0], runs.items(), strict=True):
-        arr = run.arrays
-        ok = np.flatnonzero(arr["status"] == OK)
+        res = run.result
+        ok = np.flatnonzero(res.success)
         picks = (
             ok[np.linspace(0, len(ok) - 1, min(5, len(ok))).round().astype(int)] if len(ok) else []
         )
@@ -1017,18 +1353,16 @@ def _demo_figure(arm, runs: dict, out: Path) -> Path:
             draw_manipulator(
                 ax,
                 arm,
-                arr["q"][i],
+                res.q[i],
                 alpha=0.35 + 0.65 * (j == len(picks) - 1),
                 springs=j == len(picks) - 1,
                 base=j == 0,
                 label="arm along the path" if j == 0 else None,
             )
-        ax.plot(run.targets[:, 0], run.targets[:, 1], "k--", lw=1.0, label="path (targets)")
+        ax.plot(res.targets[:, 0], res.targets[:, 1], "k--", lw=1.0, label="path (targets)")
         if np.hypot(*force) > 0:
             i = picks[-1] if len(picks) else 0
-            from .kinematics import endpoint
-
-            p = endpoint(arm, arr["q"][i])
+            p = res.endpoint[i]
             scale = 0.8 / max(np.hypot(*force), 1e-300)
             ax.annotate(
                 "",
@@ -1037,7 +1371,7 @@ def _demo_figure(arm, runs: dict, out: Path) -> Path:
                 arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 2},
             )
         ax.set_title(
-            f"{name}: F = ({force[0]:g}, {force[1]:g}), {len(ok)}/{len(arr['status'])} confirmed"
+            f"{name}: F = ({force[0]:g}, {force[1]:g}), {len(ok)}/{len(res.status)} confirmed"
         )
         ax.set_xlabel("x / b")
         ax.set_ylabel("y / b")
@@ -1052,7 +1386,7 @@ def _demo_figure(arm, runs: dict, out: Path) -> Path:
 
 
 def _demo_table(run: _PathRun, n: int) -> list[str]:
-    arr = run.arrays
+    res = run.result
     head = f"  {'#':>3} {'x':>7} {'y':>7}  " + " ".join(
         f"{'q' + str(i) + '[deg]':>9}" for i in range(1, n + 1)
     )
@@ -1062,12 +1396,12 @@ def _demo_table(run: _PathRun, n: int) -> list[str]:
         + f"  {'sim.err':>8}  status"
     )
     lines = [head]
-    for i, (x, y) in enumerate(run.targets):
-        ok = arr["status"][i] == OK
-        qs = " ".join(f"{_deg(v) if ok else '-':>9}" for v in arr["q"][i])
-        ds = " ".join(f"{_fmt(v, 4) if ok else '-':>9}" for v in arr["delta"][i])
-        e = _fmt(arr["endpoint_error"][i], 2) if ok else "-"
-        lines.append(f"  {i:>3} {x:7.3f} {y:7.3f}  {qs}  {ds}  {e:>8}  {arr['status'][i]}")
+    for i, (x, y) in enumerate(res.targets):
+        ok = bool(res.success[i])
+        qs = " ".join(f"{_deg(v) if ok else '-':>9}" for v in res.q[i])
+        ds = " ".join(f"{_fmt(v, 4) if ok else '-':>9}" for v in res.delta[i])
+        e = _fmt(res.endpoint_error[i], 2) if ok else "-"
+        lines.append(f"  {i:>3} {x:7.3f} {y:7.3f}  {qs}  {ds}  {e:>8}  {res.status[i]}")
     return lines
 
 
@@ -1082,35 +1416,55 @@ def _cmd_demo(args) -> _Report:
     load = DEMO_FORCE
     if args.force is not None or (config is not None and config.force is not None):
         load = cfg.resolve_force(config, args.force)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise invalid(f"--out must be a folder, got the file {args.out!r}")
+    out = _out_folder(args.out)
     if not args.no_figures:
         _need_matplotlib("demo (figures; use --no-figures for the CSV files only)")
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        out.mkdir(exist_ok=True)  # only the demo's own folder, never its parents
     except OSError as exc:
         raise _cannot_write(out, exc) from None
     targets = _demo_path(arm, q0, args.points)
     runs: dict[str, tuple[_PathRun, tuple]] = {}
-    for name, force in (("unloaded", (0.0, 0.0)), ("loaded", tuple(load))):
-        print(f"demo: {name} path, {len(targets)} waypoints ...", file=sys.stderr, flush=True)
-        run = _run_path(
-            arm, targets, force, q0, objective, out / f"path_{name}.csv", _Progress(name)
-        )
-        runs[name] = (run, force)
-    files = [run.summary["file"] for run, _ in runs.values()]
-    if not args.no_figures:
-        from .figures import make_figures
+    files: list[str] = []
+    stage = "unloaded path"
+    try:
+        for name, force in (("unloaded", (0.0, 0.0)), ("loaded", tuple(load))):
+            stage = f"{name} path"
+            print(f"demo: {name} path, {len(targets)} waypoints ...", file=sys.stderr, flush=True)
+            progress = _PathProgress(name, len(targets))
+            csv_file = out / f"path_{name}.csv"
+            run = _run_path(arm, targets, force, q0, objective, csv_file, progress)
+            runs[name] = (run, force)
+            files.append(run.summary["file"])
+        if not args.no_figures:
+            from .figures import make_figures
 
-        print("demo: drawing figures ...", file=sys.stderr, flush=True)
-        files.append(str(_demo_figure(arm, runs, out)))
-        files += [str(f) for f in make_figures(out, arm=arm)]
+            stage = "figures"
+            print("demo: drawing figures ...", file=sys.stderr, flush=True)
+            files.append(str(_demo_figure(arm, runs, out)))
+
+            def progress(item):
+                if isinstance(item, str):
+                    print(f"demo: figures: {item}", file=sys.stderr, flush=True)
+                else:
+                    files.append(str(item))
+
+            make_figures(out, arm=arm, progress=progress)
+    except _Interrupted as exc:
+        raise _Interrupted(
+            f"demo, {stage}: {exc.message}; earlier files kept in {out}",
+            extra={**exc.extra, "out_dir": str(out), "files": files},
+        ) from None
+    except KeyboardInterrupt:
+        raise _Interrupted(
+            f"demo, {stage}: interrupted (Ctrl-C); {_plural(len(files), 'file')} kept in {out}",
+            extra={"out_dir": str(out), "files": files},
+        ) from None
     cases = []
     for name, (run, force) in runs.items():
-        arr = run.arrays
-        ok = arr["status"] == OK
-        margins = arr["load_margin"][ok]
+        res = run.result
+        ok = np.asarray(res.success, dtype=bool)
+        margins = np.asarray(res.load_margin, dtype=float)[ok]
         margins = margins[np.isfinite(margins)]
         cases.append(
             {
@@ -1119,7 +1473,7 @@ def _cmd_demo(args) -> _Report:
                 **run.summary,
                 # smallest rest length over the confirmed waypoints, and their smallest load
                 # margin (null: no waypoint ever loses stability under a larger load)
-                "min_rest_length": float(arr["rest_lengths"][ok].min()) if ok.any() else None,
+                "min_rest_length": float(res.rest_lengths[ok].min()) if ok.any() else None,
                 "min_load_margin": float(margins.min()) if margins.size else None,
             }
         )
@@ -1143,7 +1497,7 @@ def _cmd_demo(args) -> _Report:
         )
         lines += _demo_table(run, arm.n)
     lines.append("")
-    lines.append(f"wrote {len(files)} files to {out}/:")
+    lines.append(f"wrote {_plural(len(files), 'file')} to {out}/:")
     lines += [f"  {Path(f).name}" for f in files]
     extra = {"out_dir": str(out), "cases": cases, "files": files}
     if all_ok:
@@ -1164,7 +1518,8 @@ def _wants_json(argv: Sequence[str]) -> bool:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 1 no acceptable answer, 2 invalid)."""
+    """Run the command line; returns the exit status (0 ok, 1 no acceptable answer, 2 invalid,
+    130 interrupted)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     as_json = _wants_json(argv)
     parser = build_parser()
@@ -1190,6 +1545,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
     except DualTriangleError as exc:
         report = _error_report(exc.code, exc.message)
+    except _Interrupted as exc:
+        report = _error_report("interrupted", exc.message, extra=exc.extra)
+    except KeyboardInterrupt:
+        # Ctrl-C in a command with nothing partial to report: a clean message, no traceback
+        report = _error_report("interrupted", "interrupted (Ctrl-C) before the command finished")
     if as_json:
         sys.stdout.write(_dumps(report.payload) + "\n")
     elif report.payload.get("status") == "ok":
