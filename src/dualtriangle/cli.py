@@ -574,21 +574,18 @@ def _failure(result, what: str) -> _Report | None:
 
 def _eq2_note(seg) -> str:
     """Why a segment fails eq. (2), with the numbers (a note, not an error, for control-law)."""
-    tail = (
-        "; the configuration asked for is judged by its own stiffness K (a bent configuration "
-        "can be stable where the straight one is not)"
-    )
+    tail = "; this configuration is judged by its own stiffness K"
     if seg.is_symmetric:
         thr = monotonicity_threshold(seg.a1, seg.b1)
         return (
-            f"eq. (2) fails for this segment: L0 = {_fmt(seg.L0, 10)} <= 2b(1 - (a/b)^2) = "
-            f"{_fmt(thr, 10)} (a = {_fmt(seg.a1, 10)}, b = {_fmt(seg.b1, 10)}): with equal rest "
-            "lengths the straight pose q = 0 is not stable" + tail
+            f"eq. (2) fails: L0 = {_fmt(seg.L0, 10)} <= 2b(1 - (a/b)^2) = {_fmt(thr, 10)} "
+            f"(a = {_fmt(seg.a1, 10)}, b = {_fmt(seg.b1, 10)}), so the straight pose with equal "
+            "rest lengths is not stable" + tail
         )
     K0 = float(stiffness(seg, 0.0, seg.rest_lengths_nominal))
     return (
-        "eq. (2) fails for this segment: its stiffness at q = 0 with both rest lengths "
-        f"L0 = {_fmt(seg.L0, 10)} is K = {_fmt(K0, 10)} <= 0" + tail
+        f"eq. (2) fails: the stiffness at q = 0 with both rest lengths L0 = {_fmt(seg.L0, 10)} "
+        f"is K = {_fmt(K0, 10)} <= 0, so the straight pose is not stable" + tail
     )
 
 
