@@ -1326,12 +1326,12 @@ def _demo_path(arm, q0, m: int) -> np.ndarray:
     (smallest 0.19 b loaded) and the loaded chain keeps a load margin above 3.8.
     """
     from .kinematics import endpoint
+    from .pipeline import line_path
 
     p0 = np.asarray(endpoint(arm, np.asarray(q0, dtype=float)), dtype=float)
     c = np.array([arm.base_offset, 0.0])
     end = c + DEMO_END_FRACTION * arm.reach * np.array([math.sqrt(0.5), math.sqrt(0.5)])
-    s = np.linspace(0.0, 1.0, m)[:, None]
-    return (1.0 - s) * p0 + s * end
+    return line_path(p0, end, m)
 
 
 def _demo_figure(arm, runs: dict, out: Path) -> Path:
@@ -1390,7 +1390,7 @@ def _demo_table(run: _PathRun, n: int) -> list[str]:
     head += (
         "  "
         + " ".join(f"{'Delta' + str(i):>9}" for i in range(1, n + 1))
-        + f"  {'sim.err':>8}  status"
+        + f"  {'sim.err':>8}  {'tgt.err':>8}  status"
     )
     lines = [head]
     for i, (x, y) in enumerate(res.targets):
@@ -1398,7 +1398,8 @@ def _demo_table(run: _PathRun, n: int) -> list[str]:
         qs = " ".join(f"{_deg(v) if ok else '-':>9}" for v in res.q[i])
         ds = " ".join(f"{_fmt(v, 4) if ok else '-':>9}" for v in res.delta[i])
         e = _fmt(res.endpoint_error[i], 2) if ok else "-"
-        lines.append(f"  {i:>3} {x:7.3f} {y:7.3f}  {qs}  {ds}  {e:>8}  {res.status[i]}")
+        t = _fmt(res.target_error[i], 2) if ok else "-"
+        lines.append(f"  {i:>3} {x:7.3f} {y:7.3f}  {qs}  {ds}  {e:>8}  {t:>8}  {res.status[i]}")
     return lines
 
 
@@ -1489,6 +1490,7 @@ def _cmd_demo(args) -> _Report:
             f"{case['name']} (F = ({_fmt(force[0])}, {_fmt(force[1])})): "
             f"{case['solved']}/{case['points']} confirmed, "
             f"largest end-point error {_fmt(case['max_endpoint_error'], 3)} b, "
+            f"largest target error {_fmt(case['max_target_error'], 3)} b, "
             f"smallest rest length {_fmt(case['min_rest_length'], 3)} b"
             + (f", smallest load margin x{_fmt(margin, 3)}" if margin is not None else "")
         )
