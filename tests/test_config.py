@@ -155,3 +155,47 @@ def test_q0_force_objective_precedence(tmp_path):
         cfg.resolve_q0(c, None, cfg.resolve_arm(c, n_segments=4))
     with pytest.raises(DualTriangleError, match="--q0 must have 3 angles"):
         cfg.resolve_q0(c, [0.1], arm)
+
+
+# --------------------------------------------------------------------------------------
+# accepted ranges (issue 7): the message names what the user wrote (flag, file key, default)
+
+
+def _range_error(**kw) -> str:
+    with pytest.raises(DualTriangleError) as info:
+        cfg.resolve_arm(kw.pop("config", None), **kw)
+    assert info.value.code == "invalid_parameters"
+    return info.value.message
+
+
+def test_flag_magnitudes_name_the_flag_and_the_range():
+    from dualtriangle.errors import MAGNITUDE_RANGE
+
+    lo, hi = MAGNITUDE_RANGE
+    msg = _range_error(L0=1e9)
+    assert msg.startswith("--L0 1000000000.0 with the default b = 1.0:")
+    assert f"{lo:g} .. {hi:g}" in msg
+    msg = _range_error(a=1e-9, b=2.0)
+    assert msg.startswith("--a 1e-09 with --b 2.0:")
+    # a flag for b makes the default a out of range: the message says it is the default
+    assert _range_error(b=1e7).startswith("the default a = 1.1 with --b 10000000.0:")
+    # the ends are accepted (a/b and L0/b exactly 1e-6 and 1e6)
+    assert cfg.resolve_arm(None, L0=hi, a=lo).segments[0].L0 == hi
+    assert cfg.resolve_arm(None, L0=2 * hi, b=2.0).segments[0].L0 == 2 * hi
+    _range_error(L0=hi * (1 + 1e-9))
+
+
+def test_file_magnitudes_name_the_file_and_key(tmp_path):
+    c = cfg.load_config(write(tmp_path, "a = 1e-7\n"))
+    assert _range_error(config=c).startswith("a = 1e-07 in arm.toml with the default b = 1.0:")
+    c = cfg.load_config(write(tmp_path, "b = 1e-3\nL0 = 2e3\n"))
+    msg = _range_error(config=c)
+    assert msg.startswith("L0 = 2000.0 in arm.toml with b = 0.001 in arm.toml:")
+    # a per-segment table: the segment is named
+    msg = load_error(tmp_path, "[[segments]]\na = 1\nb = 1\nk = 1\nL0 = 1e7\n")
+    assert msg.startswith("arm.toml: segments[0] (segment 1): L0 = 10000000.0 is outside")
+    # tables whose scales differ beyond the range: the file is named
+    text = "[[segments]]\na=1\nb=1\nk=1\nL0=1\n[[segments]]\na=1e7\nb=1e7\nk=1\nL0=1e7\n"
+    c = cfg.load_config(write(tmp_path, text))
+    msg = _range_error(config=c)
+    assert msg.startswith("arm.toml: ") and "outside the accepted range" in msg

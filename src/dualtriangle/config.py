@@ -33,7 +33,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import invalid
+from .errors import DualTriangleError, check_magnitude, invalid
 from .manipulator import Manipulator
 from .redundancy import OBJECTIVES as _SOLVER_OBJECTIVES
 from .segment import Segment
@@ -148,9 +148,12 @@ def _segment(where: str, i: int, table) -> Segment:
         if key not in table:
             raise invalid(f"{where}{label} is missing {name}.{key} (required: {', '.join(form)})")
     v = {key: _positive(where, f"{name}.{key}", table[key]) for key in form}
-    if symmetric:
-        return Segment.symmetric(a=v["a"], b=v["b"], k=v["k"], L0=v["L0"])
-    return Segment(**v)
+    try:
+        if symmetric:
+            return Segment.symmetric(a=v["a"], b=v["b"], k=v["k"], L0=v["L0"])
+        return Segment(**v)
+    except DualTriangleError as exc:  # e.g. a length far outside the accepted range
+        raise invalid(f"{where}{label}: {exc.message}") from None
 
 
 def parse_config(data: Mapping, source: str = "<config>") -> Config:
@@ -283,13 +286,19 @@ def resolve_arm(
                 f"{config.source}"
             )
         _reject_flags_for_segments(config, {"--a": a, "--b": b, "--k": k, "--L0": L0})
-        return Manipulator(segments=config.segments)
+        try:
+            return Manipulator(segments=config.segments)
+        except DualTriangleError as exc:  # segments whose scales differ beyond the range
+            raise invalid(f"{config.source}: {exc.message}") from None
     merged = dict(DEFAULTS)
+    # where each value comes from, to name the user's input in a range error
+    names = {key: f"the default {key} = {DEFAULTS[key]!r}" for key in _UNIFORM_KEYS}
     if config is not None:
         for key in _UNIFORM_KEYS:
             value = getattr(config, key)
             if value is not None:
                 merged[key] = value
+                names[key] = f"{key} = {value!r} in {config.source}"
     for key, flag, value in (
         ("n_segments", "--segments", n_segments),
         ("a", "--a", a),
@@ -305,6 +314,14 @@ def resolve_arm(
             merged[key] = value
         else:
             merged[key] = _flag_check(flag, value)
+        names[key] = f"{flag} {value!r}"
+    # a/b and L0/b within the accepted range (errors.MAGNITUDE_RANGE), checked here so that
+    # the message names the flag or the file key the user wrote, not the model's a1 / L0
+    for key in ("a", "L0"):
+        try:
+            check_magnitude(key, merged[key], merged["b"], "b")
+        except DualTriangleError as exc:
+            raise invalid(f"{names[key]} with {names['b']}: {exc.message}") from None
     return Manipulator.symmetric(**merged)
 
 
