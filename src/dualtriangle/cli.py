@@ -18,8 +18,9 @@ Contract (issues 2-4):
   ``--config FILE`` (TOML, see ``examples/arm.toml`` and :mod:`dualtriangle.config`) on every
   subcommand; a flag given on the command line overrides the file.
 
-A :class:`~dualtriangle.errors.DualTriangleError` becomes the error object; any other exception
-is a bug and propagates with its traceback (exit 1) rather than being reported as an answer.
+A :class:`~dualtriangle.errors.DualTriangleError` becomes the error object and Ctrl-C
+(KeyboardInterrupt) the ``interrupted`` one; any other exception is a bug and propagates with its
+traceback (exit 1) rather than being reported as an answer.
 """
 
 from __future__ import annotations
@@ -951,6 +952,16 @@ def _is_tty(stream) -> bool:
         return False
 
 
+def _bar_size(stream) -> dict:
+    """tqdm's size: its own (the terminal's) unless the terminal reports 0 columns or rows (a
+    pseudo-terminal without a size), where tqdm would draw nothing at all."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+    except (AttributeError, ValueError, OSError, io.UnsupportedOperation):
+        return {}
+    return {} if size.columns > 0 and size.lines > 0 else {"ncols": 80, "nrows": 24}
+
+
 class _PathProgress:
     """Progress of a path on stderr, passed to :func:`pipeline.solve_path` as ``progress(i, n)``.
 
@@ -970,7 +981,13 @@ class _PathProgress:
         if enabled and _is_tty(self.stream):
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, desc=label, unit="waypoint", file=self.stream)
+            self.bar = tqdm(
+                total=total,
+                desc=label,
+                unit="waypoint",
+                file=self.stream,
+                **_bar_size(self.stream),
+            )
 
     def __call__(self, i: int, n: int) -> None:
         if not self.enabled:
