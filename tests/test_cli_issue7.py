@@ -276,6 +276,16 @@ def test_ctrl_c_in_ik_and_simulate(capsys, monkeypatch):
     monkeypatch.setattr(statics, "simulate", _interrupt)
     code, obj, _ = run(capsys, "ik", 5, 1)
     assert_error(code, obj, "interrupted", 130)
+    assert obj["error"]["message"].startswith("interrupted (Ctrl-C) in ik of 3 segments after")
+
+    def reporting_then_interrupted(arm, target, q0=None, objective="min-norm", *, progress=None):
+        progress(1, 8, 41)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(redundancy, "ik", reporting_then_interrupted)
+    code, obj, _ = run(capsys, "ik", 5, 1, "--segments", 5)
+    assert_error(code, obj, "interrupted", 130)
+    assert "in ik of 5 segments at start 2/8, 41 iterations, after" in obj["error"]["message"]
     code, obj, _ = run(capsys, "simulate", "--rest-lengths", 0.7, 0.7)
     assert_error(code, obj, "interrupted", 130)
 

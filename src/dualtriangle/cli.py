@@ -748,6 +748,10 @@ def _cmd_ik(args) -> _Report:
     try:
         # n >= 4 runs a multi-start SLSQP that can take minutes: it reports every iteration
         res = ik(arm, (args.x, args.y), q0=q0, objective=objective, progress=progress)
+    except KeyboardInterrupt:
+        raise _Interrupted(
+            f"interrupted (Ctrl-C) in ik of {_plural(arm.n, 'segment')} {progress.where()}"
+        ) from None
     finally:
         progress.close()
     bad = _failure(res, "inverse kinematics")
@@ -1024,8 +1028,10 @@ class _SolverProgress:
         self.tty = _is_tty(self.stream)
         self.t0 = self.t_last = time.perf_counter()
         self.shown = False
+        self.state: tuple[int, int, int] | None = None
 
     def __call__(self, i_start: int, n_starts: int, nit: int) -> None:
+        self.state = (i_start, n_starts, nit)
         if not self.enabled:
             return
         now = time.perf_counter()
@@ -1040,6 +1046,14 @@ class _SolverProgress:
         elif now - self.t_last >= PROGRESS_INTERVAL:
             print(line, file=self.stream, flush=True)
             self.t_last, self.shown = now, True
+
+    def where(self) -> str:
+        """Where the solver was (for the message of an interrupted run)."""
+        dt = f"after {time.perf_counter() - self.t0:.1f} s"
+        if self.state is None:
+            return dt
+        i, n, nit = self.state
+        return f"at start {i + 1}/{n}, {_plural(nit, 'iteration')}, {dt}"
 
     def close(self) -> None:
         if self.tty and self.shown:
