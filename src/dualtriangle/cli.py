@@ -33,6 +33,7 @@ import json
 import math
 import os
 import re
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -1167,6 +1168,23 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold SIGINT (Ctrl-C) back for a few statements; it arrives right after them.
+
+    Where the platform cannot block signals (no ``pthread_sigmask``) this does nothing.
+    """
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None:
+        yield
+        return
+    old = mask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, old)
+
+
 class _CsvRows:
     """The path CSV, written row by row as :func:`pipeline.solve_path` reports each waypoint.
 
@@ -1183,16 +1201,18 @@ class _CsvRows:
         self.writer = None
 
     def __call__(self, k: int, sol) -> None:  # on_waypoint(k, sol: SolveResult)
-        try:
-            if self.fh is None:
-                self.fh = self.path.open("w", newline="", encoding="utf-8")
-                self.writer = csv.writer(self.fh)
-                self.writer.writerow(_csv_columns(self.n))
-            self.writer.writerow(self._row(k, sol))
-            self.fh.flush()
-        except OSError as exc:
-            raise _cannot_write(self.path, exc) from None
-        self.count += 1
+        row = self._row(k, sol)
+        with _sigint_deferred():  # the row on disk and the count agree, even on Ctrl-C
+            try:
+                if self.fh is None:
+                    self.fh = self.path.open("w", newline="", encoding="utf-8")
+                    self.writer = csv.writer(self.fh)
+                    self.writer.writerow(_csv_columns(self.n))
+                self.writer.writerow(row)
+                self.fh.flush()
+            except OSError as exc:
+                raise _cannot_write(self.path, exc) from None
+            self.count += 1
 
     @staticmethod
     def _row(k: int, sol) -> list[str]:
