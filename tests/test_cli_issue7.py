@@ -223,13 +223,26 @@ def test_simulate_unstable_equilibrium_and_where_it_falls(capsys):
 # figures
 
 
-def test_figures_eq2_note(capsys, tmp_path):
-    # a/b = 0.5 with L0 = 1 fails eq. (2): make_figures says so, the CLI passes it on
+def test_figures_eq2_note(capsys, tmp_path, monkeypatch):
+    # a/b = 0.5 with L0 = 1 fails eq. (2): make_figures says so (contract item 6), the CLI
+    # passes every note on to the JSON and stderr (the drawing itself is stubbed: it is
+    # tested in test_figures)
+    from dualtriangle import figures
+
+    def stub(path, **kw):
+        path.write_bytes(b"\x89PNG\r\n\x1a\n")
+        return path
+
+    for name in ("fig2", "fig3", "fig4", "fig5", "fig6"):
+        monkeypatch.setattr(figures, name, stub)
     out = tmp_path / "f"
     code, obj, err = run(capsys, "figures", "--a", 0.5, "--L0", 1.0, "--out", out)
     assert code == 0
-    eq2 = [n for n in obj["notes"] if "eq. (2)" in n or "eq. 2" in n]
-    assert eq2 and all(n in err for n in eq2)
+    eq2 = [n for n in obj["notes"] if "eq. (2)" in n]
+    assert eq2 and all(f"figures: {n}" in err for n in eq2)
+    # the paper's arm satisfies eq. (2): no such note
+    code, obj, _ = run(capsys, "figures", "--out", tmp_path / "g")
+    assert code == 0 and not [n for n in obj["notes"] if "eq. (2)" in n]
 
 
 def test_figures_wrote_one_file_singular(capsys, tmp_path, monkeypatch):
