@@ -1,6 +1,6 @@
 """Command-line interface: ``dualtriangle SUBCOMMAND ...`` (also ``python -m dualtriangle``).
 
-Contract (issues 2-4):
+Contract:
 
 - Every subcommand accepts ``--json`` and then prints exactly one JSON object on stdout (logs
   and progress go to stderr); success is ``{"status": "ok", ...}``, failure
@@ -571,7 +571,7 @@ def _failure(result, what: str) -> _Report | None:
 
 
 # --------------------------------------------------------------------------------------
-# control-law, equilibria (segment model, issue 2)
+# control-law, equilibria
 
 
 def _eq2_note(seg) -> str:
@@ -722,7 +722,7 @@ def _cmd_figures(args) -> _Report:
 
 
 # --------------------------------------------------------------------------------------
-# ik (issue 3)
+# ik
 
 
 def _target_words(target_error: float, b: float, what: str = "the end-point") -> str:
@@ -788,7 +788,7 @@ def _cmd_ik(args) -> _Report:
 
 
 # --------------------------------------------------------------------------------------
-# solve (issue 4)
+# solve
 
 
 def _solution_payload(sol) -> dict:
@@ -869,7 +869,7 @@ def _cmd_solve(args) -> _Report:
 
 
 # --------------------------------------------------------------------------------------
-# simulate (issue 4)
+# simulate
 
 
 def _cmd_simulate(args) -> _Report:
@@ -947,7 +947,7 @@ def _cmd_simulate(args) -> _Report:
 
 
 # --------------------------------------------------------------------------------------
-# path (issue 4)
+# path
 
 
 def _is_tty(stream) -> bool:
@@ -1117,7 +1117,7 @@ def _csv_columns(n: int) -> list[str]:
     cols += [f"delta{i}" for i in range(1, n + 1)]
     cols += [f"L{i}{j}" for i in range(1, n + 1) for j in (1, 2)]
     cols.append("endpoint_error")
-    # issue 7: where q puts the end-point and how far that is from the target, then the load
+    # where q puts the end-point and how far that is from the target, then the load
     cols += ["x_end", "y_end", "target_error", "fx", "fy"]
     return cols
 
@@ -1365,7 +1365,7 @@ def _cmd_path(args) -> _Report:
 
 
 # --------------------------------------------------------------------------------------
-# demo (issue 4): the main job
+# demo: the main job
 
 
 def _demo_path(arm, q0, m: int) -> np.ndarray:

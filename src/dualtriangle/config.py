@@ -54,7 +54,7 @@ __all__ = [
 #: Defaults of the uniform symmetric arm (the paper's example, b = 1, k = 1), shared with the CLI.
 DEFAULTS = {"n_segments": 3, "a": 1.1, "b": 1.0, "k": 1.0, "L0": 0.7}
 
-#: Redundancy-resolution objectives (issue 3), re-exported for the CLI.
+#: Redundancy-resolution objectives, re-exported for the CLI.
 OBJECTIVES = _SOLVER_OBJECTIVES
 
 _UNIFORM_KEYS = ("n_segments", "a", "b", "k", "L0")

@@ -385,7 +385,8 @@ def solve(
         for i in np.flatnonzero(ok):
             try:
                 with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                    sim = statics.simulate(arm, rest[i], F[i], q0)
+                    # computed rest lengths, not user input: no accepted-range check
+                    sim = statics._simulate(arm, rest[i], F[i], q0)
             except np.linalg.LinAlgError as e:
                 status[i] = "simulation_mismatch"
                 messages[i] = f"the simulator released from q0 failed ({e}): solution not confirmed"

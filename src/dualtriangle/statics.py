@@ -1,4 +1,5 @@
-"""Forward statics: the equilibrium a loaded chain actually settles into (issue 4, simulator).
+"""Forward statics: the equilibrium a loaded chain actually settles into (the check the paper calls
+"confirmed by simulation").
 
 Given the 2n spring rest lengths, an end-point force and the configuration the chain is
 released from, :func:`simulate` returns the equilibrium reached by a slow, heavily damped
@@ -22,7 +23,7 @@ The joint limits are stops, one-sided contacts: a joint whose flow reaches
 as soon as it pulls it back inside (the flow of the other joints goes on meanwhile). A chain
 that comes to rest against a stop reports ``joint_limits`` with q at the stop; one that only
 touches a stop on its way settles where the flow ends. This matters for the pipeline: the
-redundancy resolution's optima often lie on a limit (1e-12 rad inside it), and a flow
+redundancy resolution's optima often lie on a limit (1e-14 rad inside it), and a flow
 towards such an equilibrium may graze the stop before it settles. A chain released exactly
 at an equilibrium (the gradient below the tolerance) stays there, even at a saddle or
 maximum; the flow can also end on an unstable equilibrium when it is released on its stable
@@ -540,7 +541,7 @@ def _release(arm, pot, q, gtol):
             g = pot.grad(y)
             if np.all(side[active] * g[active] >= -g_abs):
                 # held with a force below the tolerance: an equilibrium at the stop, or just
-                # inside it (a limit point of the redundancy resolution, 1e-12 rad inside);
+                # inside it (a limit point of the redundancy resolution, 1e-14 rad inside);
                 # Newton over every joint finds it if it lies inside the limits
                 q_p, it2, ok = _newton_polish(pot, y, g_abs, lim, require_convex=False)
                 if ok and np.all(np.abs(q_p) < lim):
@@ -730,6 +731,16 @@ def simulate(
     """
     r, F, q = _validate(arm, rest_lengths, force, q_start)
     gtol = check_positive_finite("gtol", gtol)
+    return _simulate(arm, r, F, q, gtol)
+
+
+def _simulate(arm, r, F, q, gtol=1e-10):
+    """:func:`simulate` on validated arrays: r (n, 2) positive, F (2,), q (n,) finite.
+
+    The pipeline calls this directly: its rest lengths are computed by the control law, not
+    typed by a user, and may lie outside the accepted range of an input (e.g. L0 + Delta above
+    1e6 b for L0 = 1e6 b) while the flow handles them as well as any other.
+    """
     pot = _Potential(arm, r, F)
     end = _release(arm, pot, q, gtol)
     if end.status != OK or _is_minimum(pot, end.q):
