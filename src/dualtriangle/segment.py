@@ -16,8 +16,11 @@ All functions broadcast over ``q`` (shape ``(...)``); rest lengths have shape ``
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from decimal import Decimal, getcontext, localcontext
+from fractions import Fraction
 
 import numpy as np
 from scipy.optimize import brentq
@@ -32,6 +35,7 @@ __all__ = [
     "control_input_symmetric",
     "control_law",
     "equilibria",
+    "fold_distances",
     "monotonicity_threshold",
     "rest_lengths_from_delta",
     "satisfies_monotonicity",
@@ -137,15 +141,159 @@ class Segment:
 
 # --------------------------------------------------------------------------------------
 # Geometry, energy, torque, stiffness (eq. 1)
+#
+# Every spring quantity is computed from the distance to the fold of its side,
+# d_1 = q_lim - q and d_2 = q_lim + q (theta_i = pi - d_i), in a form that does not cancel
+# (docs/conventions.md, "spring lengths near the fold"): with s = sin(d/2), u = 2 sqrt(c1 c2) s,
+#   L^2 = (c1 - c2)^2 + 4 c1 c2 cos^2(theta/2) = dc^2 + u^2,   (dc = c1 - c2)
+#   g   = c1 c2 sin(theta) / L = sqrt(c1 c2) cos(d/2) u / L,
+#   B   = -d^2 L / dtheta^2 = (u^4 / 4 - c1 c2 dc^2 cos d) / L^3,
+# so that M_i = +-k_i g_i (L_i - L_i^0) and K_i = k_i (c1 c2 cos d_i + L_i^0 B_i). The law of
+# cosines c1^2 + c2^2 + 2 c1 c2 cos(theta) instead loses all digits of L when the triangles
+# are almost equal and q is near a limit, and so does q_lim - q when q_lim is rounded.
 
 
-def _thetas(seg: Segment, q):
-    q = np.asarray(q, dtype=float)
-    return seg.beta12 + q, seg.beta12 - q
+def _ldexp_fraction(x: float, e: int) -> Fraction:
+    return Fraction(math.ldexp(x, -e))
+
+
+def _dec(x: Fraction) -> Decimal:
+    return Decimal(x.numerator) / Decimal(x.denominator)
+
+
+def _dec_sin_cos(x: Decimal) -> tuple[Decimal, Decimal]:
+    """Taylor series of sin and cos at the context's precision (|x| <= pi here)."""
+    s, c = Decimal(0), Decimal(0)
+    term = Decimal(1)  # x^n / n!
+    tiny = Decimal(10) ** (-(getcontext().prec + 5))
+    n = 0
+    while True:
+        if n % 4 == 0:
+            c += term
+        elif n % 4 == 1:
+            s += term
+        elif n % 4 == 2:
+            c -= term
+        else:
+            s -= term
+        n += 1
+        term = term * x / n
+        if abs(term) < tiny and n > 4:
+            return s, c
+
+
+@functools.lru_cache(maxsize=256)
+def _exact_constants(a1: float, b1: float, a2: float, b2: float) -> tuple[float, float]:
+    """``(q_lim_lo, dc)`` of the exact geometry of the float inputs, to about 1e-30 relative.
+
+    ``q_lim_lo = q_lim_exact - joint_limit`` (the rounding error of ``pi - beta12`` in floating
+    point, a few 1e-16 rad) and ``dc = c1 - c2`` without cancellation (0.0 exactly when
+    ``a1^2 + b1^2 = a2^2 + b2^2``). Computed once per geometry with exact rationals (the inputs
+    scaled by a power of two, which is exact) and 60-digit decimals.
+    """
+    e = math.frexp(b1)[1]
+    A1, B1, A2, B2 = (_ldexp_fraction(x, e) for x in (a1, b1, a2, b2))
+    with localcontext() as ctx:
+        ctx.prec = 60
+        # q_lim = pi - atan(a1/b1) - atan(a2/b2) is the angle of the vector (C, S) below
+        S = _dec(A1 * B2 + A2 * B1)
+        C = _dec(A1 * A2 - B1 * B2)
+        t = math.pi - (math.atan2(a1, b1) + math.atan2(a2, b2))  # = Segment.joint_limit
+        st, ct = _dec_sin_cos(Decimal(t))
+        # tan(q_lim - t) = (S cos t - C sin t) / (C cos t + S sin t); q_lim - t ~ 1e-16
+        x = (S * ct - C * st) / (C * ct + S * st)
+        lo = float(x - x * x * x / 3)
+        diff = A1 * A1 + B1 * B1 - A2 * A2 - B2 * B2
+        if diff == 0:
+            dc = 0.0
+        else:
+            c1 = _dec(A1 * A1 + B1 * B1).sqrt()
+            c2 = _dec(A2 * A2 + B2 * B2).sqrt()
+            dc = math.ldexp(float(_dec(diff) / (c1 + c2)), e)
+    return lo, dc
+
+
+def fold_distances(seg: Segment, q) -> np.ndarray:
+    """Distances ``(q_lim - q, q_lim + q)`` of angle q to the two folds, exact geometry.
+
+    ``theta_1 = pi - d_1`` and ``theta_2 = pi - d_2``. ``q_lim`` here is the exact joint limit
+    of the segment's (float) parameters, not its rounded value :attr:`Segment.joint_limit`,
+    so ``d_i`` has full relative precision even a few ulps from the limit (the float limit
+    and the exact one differ by a few 1e-16 rad; a q that the rounded limit admits can be up
+    to that much beyond the exact fold, where ``d_i`` is a tiny negative number).
+
+    Parameters
+    ----------
+    seg : Segment
+    q : array_like, shape (...)
+
+    Returns
+    -------
+    d : ndarray, shape (..., 2)
+    """
+    d1, d2 = _fold(seg, np.asarray(q, dtype=float))
+    return np.stack([d1, d2], axis=-1)
+
+
+def _fold(seg: Segment, q):
+    lo, _ = _exact_constants(seg.a1, seg.b1, seg.a2, seg.b2)
+    qh = seg.joint_limit
+    # qh - q is exact (Sterbenz) for q within a factor 2 of qh, so d keeps every digit there
+    return (qh - q) + lo, (qh + q) + lo
+
+
+class _Spring:
+    """One spring at fold distance d (floats with ``math`` or arrays with ``numpy``).
+
+    ``L``, ``g = c1 c2 sin(theta) / L = -dL/dtheta`` and, on demand, ``B = -d^2 L/dtheta^2``
+    and ``cos d`` (see the comment above). For ``c1 = c2`` exactly the smooth branch is used:
+    ``L = 2c |sin(d/2)|``, ``g = c cos(d/2)``, ``B = c sin(d/2) / 2``.
+    """
+
+    __slots__ = ("L", "_cc", "_d", "_dc", "_rho", "_u", "_xp", "g")
+
+    def __init__(self, d, dc, cc, xp):
+        rc = math.sqrt(cc)
+        h = 0.5 * d
+        u = 2.0 * rc * xp.sin(h)
+        if dc == 0.0:
+            self.L, rho = abs(u), None
+            self.g = rc * xp.cos(h)
+        else:
+            self.L = xp.hypot(dc, u)  # >= |dc| > 0
+            rho = u / self.L  # |rho| <= 1
+            self.g = rc * xp.cos(h) * rho
+        self._d, self._u, self._rho, self._dc, self._cc, self._xp = d, u, rho, dc, cc, xp
+
+    def B(self):
+        if self._rho is None:
+            return 0.25 * self._u
+        rho, ratio = self._rho, self._dc / self.L
+        return (
+            0.25 * self._u * (rho * rho * rho) - self._cc * self.cosd() * (ratio * ratio) / self.L
+        )
+
+    def cosd(self):
+        return self._xp.cos(self._d)
+
+
+def _springs(seg: Segment, q) -> tuple[_Spring, _Spring]:
+    """Spring 1 and spring 2 at angle q: plain floats for a scalar q (faster), else arrays."""
+    _, dc = _exact_constants(seg.a1, seg.b1, seg.a2, seg.b2)
+    cc = seg.c1 * seg.c2
+    if np.ndim(q) == 0:
+        d1, d2 = _fold(seg, float(q))
+        return _Spring(d1, dc, cc, math), _Spring(d2, dc, cc, math)
+    d1, d2 = _fold(seg, np.asarray(q, dtype=float))
+    return _Spring(d1, dc, cc, np), _Spring(d2, dc, cc, np)
 
 
 def spring_lengths(seg: Segment, q) -> np.ndarray:
     """Spring lengths ``(L1, L2)`` at angle q.
+
+    Computed as ``L_i^2 = (c1 - c2)^2 + 4 c1 c2 sin^2(d_i / 2)`` with the fold distances
+    ``d_i`` of :func:`fold_distances`: full relative precision up to the joint limit, also
+    for (almost) equal triangles, where the law of cosines cancels.
 
     Parameters
     ----------
@@ -157,14 +305,8 @@ def spring_lengths(seg: Segment, q) -> np.ndarray:
     -------
     lengths : ndarray, shape (..., 2)
     """
-    th1, th2 = _thetas(seg, q)
-    c1, c2 = seg.c1, seg.c2
-    # law of cosines; clip at 0 so that rounding at the joint limit of equal triangles
-    # (where L1 -> 0) cannot give sqrt of a tiny negative number.
-    s = c1 * c1 + c2 * c2
-    L1 = np.sqrt(np.maximum(s + 2.0 * c1 * c2 * np.cos(th1), 0.0))
-    L2 = np.sqrt(np.maximum(s + 2.0 * c1 * c2 * np.cos(th2), 0.0))
-    return np.stack([L1, L2], axis=-1)
+    s1, s2 = _springs(seg, q)
+    return np.stack([s1.L, s2.L], axis=-1)
 
 
 def _rest(seg: Segment, rest_lengths):
@@ -202,27 +344,13 @@ def spring_energy(seg: Segment, q, rest_lengths) -> np.ndarray:
     return 0.5 * seg.k1 * (L[..., 0] - r1) ** 2 + 0.5 * seg.k2 * (L[..., 1] - r2) ** 2
 
 
-def _sin_over_length(seg: Segment, q):
-    """``c1 c2 sin(theta_i) / L_i`` for i = 1, 2, finite up to the joint limit.
-
-    For equal triangles (c1 = c2 = c) this is ``c sin(theta_i / 2)`` exactly (L_i =
-    2 c cos(theta_i / 2)), which stays finite where L1 -> 0 at the limit; the general form
-    divides by L_i, which is positive for |q| < q_lim whenever c1 != c2.
-    """
-    th1, th2 = _thetas(seg, q)
-    if seg.c1 == seg.c2:
-        c = seg.c1
-        return c * np.sin(0.5 * th1), c * np.sin(0.5 * th2)
-    L = spring_lengths(seg, q)
-    cc = seg.c1 * seg.c2
-    return cc * np.sin(th1) / L[..., 0], cc * np.sin(th2) / L[..., 1]
-
-
 def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
     """Spring torque ``M(q) = M1 + M2`` on the distal triangle (eq. 1), CCW positive.
 
     ``M1 = +k1 (1 - L1^0/L1) c1 c2 sin(theta_1)``,
-    ``M2 = -k2 (1 - L2^0/L2) c1 c2 sin(theta_2)``; ``M = -dE/dq``.
+    ``M2 = -k2 (1 - L2^0/L2) c1 c2 sin(theta_2)``; ``M = -dE/dq``. Evaluated as
+    ``M_i = +-k_i g_i (L_i - L_i^0)`` with ``g_i = c1 c2 sin(theta_i) / L_i`` in the form of
+    :func:`spring_lengths` (finite and accurate up to the joint limit).
 
     Parameters
     ----------
@@ -234,16 +362,17 @@ def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
     M : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    th1, th2 = _thetas(seg, q)
-    cc = seg.c1 * seg.c2
-    g1, g2 = _sin_over_length(seg, q)
-    return seg.k1 * (cc * np.sin(th1) - r1 * g1) - seg.k2 * (cc * np.sin(th2) - r2 * g2)
+    s1, s2 = _springs(seg, q)
+    return np.float64(seg.k1 * s1.g * (s1.L - r1) - seg.k2 * s2.g * (s2.L - r2))
 
 
 def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
     """Rotational stiffness ``K = -dM/dq = d^2E/dq^2`` (analytic).
 
-    ``K = sum_i k_i c1 c2 [L_i^0 c1 c2 sin^2(theta_i) / L_i^3 - (1 - L_i^0/L_i) cos(theta_i)]``.
+    ``K = sum_i k_i c1 c2 [L_i^0 c1 c2 sin^2(theta_i) / L_i^3 - (1 - L_i^0/L_i) cos(theta_i)]``,
+    evaluated without cancellation as ``K = sum_i k_i (c1 c2 cos d_i + L_i^0 B_i)`` with
+    ``B_i = -d^2 L_i / dtheta_i^2 = (u_i^4 / 4 - c1 c2 (c1 - c2)^2 cos d_i) / L_i^3``,
+    ``u_i = 2 sqrt(c1 c2) sin(d_i / 2)`` (``d_i`` from :func:`fold_distances`).
 
     Parameters
     ----------
@@ -255,20 +384,11 @@ def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
     K : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    th1, th2 = _thetas(seg, q)
+    s1, s2 = _springs(seg, q)
     cc = seg.c1 * seg.c2
-    if seg.c1 == seg.c2:
-        # Equal triangles: L_i = 2c cos(theta_i/2), c^2 sin(theta_i)/L_i = c sin(theta_i/2);
-        # d/dq of r_i c sin(theta_i/2) is the finite form of the term above.
-        c = seg.c1
-        k1 = cc * np.cos(th1) - 0.5 * r1 * c * np.cos(0.5 * th1)
-        k2 = cc * np.cos(th2) - 0.5 * r2 * c * np.cos(0.5 * th2)
-        return -(seg.k1 * k1 + seg.k2 * k2)
-    L = spring_lengths(seg, q)
-    L1, L2 = L[..., 0], L[..., 1]
-    t1 = r1 * cc * np.sin(th1) ** 2 / L1**3 - (1.0 - r1 / L1) * np.cos(th1)
-    t2 = r2 * cc * np.sin(th2) ** 2 / L2**3 - (1.0 - r2 / L2) * np.cos(th2)
-    return cc * (seg.k1 * t1 + seg.k2 * t2)
+    return np.float64(
+        seg.k1 * (cc * s1.cosd() + r1 * s1.B()) + seg.k2 * (cc * s2.cosd() + r2 * s2.B())
+    )
 
 
 def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
@@ -281,16 +401,19 @@ def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
     -------
     dM_dDelta : ndarray, shape (...)
     """
-    g1, g2 = _sin_over_length(seg, q)
-    return seg.k1 * g1 + seg.k2 * g2
+    s1, s2 = _springs(seg, q)
+    return np.float64(seg.k1 * s1.g + seg.k2 * s2.g)
 
 
 def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
-    """``dK/dDelta`` at angle q (K is affine in Delta too)."""
-    r_plus = rest_lengths_from_delta(seg, 1.0)
-    r_zero = rest_lengths_from_delta(seg, 0.0)
-    # K is affine in the rest lengths, so the difference of two evaluations is exact.
-    return stiffness(seg, q, r_plus) - stiffness(seg, q, r_zero)
+    """``dK/dDelta = k2 B_2 - k1 B_1`` at angle q (K is affine in Delta too; see :func:`stiffness`).
+
+    Returns
+    -------
+    dK_dDelta : ndarray, shape (...)
+    """
+    s1, s2 = _springs(seg, q)
+    return np.float64(seg.k2 * s2.B() - seg.k1 * s1.B())
 
 
 def torque_symmetric(q, delta, a: float, b: float, k: float, L0: float) -> np.ndarray:
