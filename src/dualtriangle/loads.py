@@ -15,6 +15,12 @@ whole chain is stable when the Hessian of its total potential
 is positive definite, with ``grad V = -M(q) - tau`` and
 ``H = diag(K_i(q_i)) - sum_k F_k d^2 p_k / dq^2``.
 
+Inputs are validated before any computation: forces need ``|F| / (k b)`` within the accepted
+range or exactly 0, rest lengths ``|L^0| <= 1e6 b`` (the potential is defined for any sign and
+any small size), joint torques ``|tau| <= 1e6 k b l`` (``l`` the total link length); ``k b``,
+``b`` are the arm's own scales (docs/conventions.md, accepted ranges). Otherwise
+``DualTriangleError(code="invalid_parameters")`` naming the input and the range.
+
 Conventions: batch axes first; configurations ``q`` have shape ``(..., n)``, forces
 ``(..., 2)`` (broadcast against the batch shape of q), chain rest lengths ``(..., n, 2)``
 (segment i: ``(L_i1^0, L_i2^0)``).
@@ -27,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kinematics, segment
-from .errors import OK, as_finite_array
+from .errors import MAGNITUDE_RANGE, OK, as_finite_array, check_magnitude, invalid
 from .manipulator import Manipulator
 
 __all__ = [
@@ -50,13 +56,47 @@ _PENCIL_RTOL = 64.0 * np.finfo(float).eps
 # validation helpers
 
 
-def _force(force) -> np.ndarray:
-    return as_finite_array("force", force, shape_tail=(2,))
+def _force(arm: Manipulator, force) -> np.ndarray:
+    """A finite force (..., 2) with ``|F| / (k b)`` in the accepted range or exactly 0."""
+    F = as_finite_array("force", force, shape_tail=(2,))
+    check_magnitude("force", F, arm.force_scale, "k b", allow_zero=True, norm_axis=-1)
+    return F
 
 
 def _chain_rest(arm: Manipulator, rest_lengths) -> np.ndarray:
+    """Finite chain rest lengths (..., n, 2) with ``|L^0| <= 1e6 b``.
+
+    Only the upper end of the accepted range applies here: the potential, its gradient and its
+    Hessian are defined for rest lengths of any sign, and a scan of the load (as the load
+    margin is defined) passes through zero and tiny rest lengths on its way.
+    """
     r = as_finite_array("rest_lengths", rest_lengths, shape_tail=(arm.n, 2))
+    _check_at_most("rest_lengths", r, arm.length_scale, "b")
     return r
+
+
+def _check_at_most(name: str, value, scale: float, scale_name: str) -> None:
+    """``invalid_parameters`` unless every ``|value| <= 1e6 scale`` (upper end of the range)."""
+    hi = MAGNITUDE_RANGE[1]
+    big = np.abs(value) > hi * scale * (1.0 + 1e-12)
+    if np.any(big):
+        x = float(np.asarray(value)[big].flat[0])
+        raise invalid(
+            f"{name} = {x!r} is outside the accepted range: |{name}| / {scale_name} must be at "
+            f"most {hi:g}, i.e. |{name}| <= {hi * scale!r} for {scale_name} = {scale!r} (see "
+            "docs/conventions.md, accepted ranges)"
+        )
+
+
+def _check_tau(arm: Manipulator, tau) -> None:
+    """Joint torques no larger than an accepted force can give on this arm.
+
+    ``|tau_i| <= |F| * (lever arm) <= 1e6 k b * l`` with ``l`` the total link length (the
+    largest distance from a joint to the end-point). Small torques are all accepted (a force
+    nearly along a lever arm gives a tiny torque), so only the upper end is checked.
+    """
+    lever = float(np.sum(arm.link_lengths))
+    _check_at_most("tau", tau, arm.force_scale * lever, "(k b l), l = total link length")
 
 
 # --------------------------------------------------------------------------------------
@@ -82,7 +122,7 @@ def joint_torques(arm: Manipulator, q, force) -> np.ndarray:
     tau : ndarray, shape (..., n)
     """
     q = arm.check_q("q", q)
-    F = _force(force)
+    F = _force(arm, force)
     return _torques(arm, q, F)
 
 
@@ -125,7 +165,7 @@ def potential_energy(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> np.
     """
     q = arm.check_q("q", q)
     rest = _chain_rest(arm, rest_lengths)
-    F = _force(force)
+    F = _force(arm, force)
     (E,) = _segment_terms(arm, q, rest, energy=True, torque=False)
     return E.sum(axis=-1) - np.sum(F * kinematics.endpoint(arm, q), axis=-1)
 
@@ -143,7 +183,7 @@ def potential_gradient(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> n
     """
     q = arm.check_q("q", q)
     rest = _chain_rest(arm, rest_lengths)
-    F = _force(force)
+    F = _force(arm, force)
     return _gradient(arm, q, rest, F)
 
 
@@ -164,7 +204,7 @@ def potential_hessian(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> np
     """
     q = arm.check_q("q", q)
     rest = _chain_rest(arm, rest_lengths)
-    F = _force(force)
+    F = _force(arm, force)
     return _hessian(arm, q, rest, F)
 
 
@@ -219,7 +259,9 @@ class ControlInputs:
     stiffness : ndarray, shape (..., n)
         Segment stiffness ``K_i`` with those rest lengths.
     segment_status : ndarray of str, shape (..., n)
-        Status of each segment's control law.
+        Status of each segment's control law: ``ok``, ``joint_limits``, ``singular_control`` or
+        ``nonpositive_rest_length`` (never ``unstable_configuration``: a segment's own
+        ``K_i <= 0`` does not fail the chain, whose stability is the Hessian's).
     status : str or ndarray of str, shape (...)
         Per configuration: ``"ok"``, else the first applicable of ``joint_limits``,
         ``singular_control``, ``nonpositive_rest_length`` over its segments (the pipeline's
@@ -252,7 +294,8 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
     q : array_like, shape (..., n)
         Desired configuration (rad).
     tau : array_like, shape (..., n)
-        External joint torques, normally ``joint_torques(arm, q, F)``.
+        External joint torques, normally ``joint_torques(arm, q, F)``; each at most what an
+        accepted force gives, ``|tau_i| <= 1e6 k b sum(l)`` (total link length ``sum(l)``).
 
     Returns
     -------
@@ -262,8 +305,15 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
     """
     q = arm.check_q("q", q)
     tau = arm.check_q("tau", tau)
+    _check_tau(arm, tau)
     q, tau = np.broadcast_arrays(q, tau)
-    laws = [segment.control_law(s, q[..., i], tau[..., i]) for i, s in enumerate(arm.segments)]
+    # the per-segment verdict K_i <= 0 (segment.control_law's unstable_configuration) is not
+    # the chain's: a tensile load can hold a chain with one K_i <= 0, so only the whole-chain
+    # Hessian judges stability (loads.potential_hessian, contract item 1)
+    laws = [
+        segment._control_law(s, q[..., i], tau[..., i], judge_stability=False)
+        for i, s in enumerate(arm.segments)
+    ]
     delta = np.stack([c.delta for c in laws], axis=-1)
     rest = np.stack([c.rest_lengths for c in laws], axis=-2)
     K = np.stack([c.stiffness for c in laws], axis=-1)
@@ -436,7 +486,7 @@ def load_margin(arm: Manipulator, q, force):
         ``1e13 / max|nu|``, i.e. rounding noise, are reported as never).
     """
     q = arm.check_q("q", q)
-    F = _force(force)
+    F = _force(arm, force)
     m = _margin_batch(arm, q, F)
     if m.ndim == 0:
         return None if not np.isfinite(m) else float(m)

@@ -250,7 +250,7 @@ class _Spring:
     ``L = 2c |sin(d/2)|``, ``g = c cos(d/2)``, ``B = c sin(d/2) / 2``.
     """
 
-    __slots__ = ("L", "_cc", "_d", "_dc", "_rho", "_u", "_xp", "g")
+    __slots__ = ("L", "_cc", "_cosd", "_d", "_dc", "_rho", "_u", "_xp", "g")
 
     def __init__(self, d, dc, cc, xp):
         rc = math.sqrt(cc)
@@ -264,6 +264,7 @@ class _Spring:
             rho = u / self.L  # |rho| <= 1
             self.g = rc * xp.cos(h) * rho
         self._d, self._u, self._rho, self._dc, self._cc, self._xp = d, u, rho, dc, cc, xp
+        self._cosd = None
 
     def B(self):
         if self._rho is None:
@@ -274,7 +275,9 @@ class _Spring:
         )
 
     def cosd(self):
-        return self._xp.cos(self._d)
+        if self._cosd is None:
+            self._cosd = self._xp.cos(self._d)
+        return self._cosd
 
 
 def _springs(seg: Segment, q) -> tuple[_Spring, _Spring]:
@@ -344,6 +347,17 @@ def spring_energy(seg: Segment, q, rest_lengths) -> np.ndarray:
     return 0.5 * seg.k1 * (L[..., 0] - r1) ** 2 + 0.5 * seg.k2 * (L[..., 1] - r2) ** 2
 
 
+def _torque_of(seg: Segment, s1: _Spring, s2: _Spring, r1, r2):
+    # eq. (1): M_i = +-k_i (1 - L_i^0/L_i) c1 c2 sin(theta_i) = +-k_i g_i (L_i - L_i^0)
+    return seg.k1 * s1.g * (s1.L - r1) - seg.k2 * s2.g * (s2.L - r2)
+
+
+def _stiffness_of(seg: Segment, s1: _Spring, s2: _Spring, r1, r2):
+    # K_i = k_i (L_i'^2 + (L_i - L_i^0) L_i'') = k_i (c1 c2 cos d_i + L_i^0 B_i)
+    cc = seg.c1 * seg.c2
+    return seg.k1 * (cc * s1.cosd() + r1 * s1.B()) + seg.k2 * (cc * s2.cosd() + r2 * s2.B())
+
+
 def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
     """Spring torque ``M(q) = M1 + M2`` on the distal triangle (eq. 1), CCW positive.
 
@@ -362,8 +376,7 @@ def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
     M : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    s1, s2 = _springs(seg, q)
-    return np.float64(seg.k1 * s1.g * (s1.L - r1) - seg.k2 * s2.g * (s2.L - r2))
+    return np.float64(_torque_of(seg, *_springs(seg, q), r1, r2))
 
 
 def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
@@ -384,11 +397,7 @@ def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
     K : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    s1, s2 = _springs(seg, q)
-    cc = seg.c1 * seg.c2
-    return np.float64(
-        seg.k1 * (cc * s1.cosd() + r1 * s1.B()) + seg.k2 * (cc * s2.cosd() + r2 * s2.B())
-    )
+    return np.float64(_stiffness_of(seg, *_springs(seg, q), r1, r2))
 
 
 def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
@@ -511,6 +520,13 @@ class EquilibriaResult:
 
 
 _SCAN_POINTS = 4001
+# relative rounding allowance of one evaluation of f = M + M_ext and of K (see _cell_data)
+_EVAL_RTOL = 64.0 * np.finfo(float).eps
+# splitting stops at cells this narrow relative to q_lim (a few hundred ulps)
+_MIN_CELL = 1e-15
+# at most this many evaluation points in the refinement (never reached in the tests; beyond
+# it the remaining cells are treated as unresolved, see the docstring)
+_MAX_POINTS = 400_000
 
 
 def equilibria(
@@ -518,39 +534,81 @@ def equilibria(
 ) -> EquilibriaResult:
     """All solutions of ``M(q) + M_ext = 0`` with ``|q| < q_lim``, each with K and stability.
 
-    Method: the critical points of ``f = M + M_ext`` (zeros of K) are bracketed on a dense
-    grid and refined with Brent's method; between consecutive critical points f is
-    monotonic, so each such piece holds at most one root, found by Brent's method where f
-    changes sign. A critical point where ``f`` vanishes (within rounding) is a double root
-    and is reported with its (zero) stiffness as not stable. Roots closer together than the
-    grid spacing (2 q_lim / scan_points) of K could be missed only where K itself has two
-    zeros inside one grid cell.
+    Method (certified root isolation). Let ``f = M + M_ext`` (so ``f' = -K``) on
+    ``[-e, e]``, ``e = q_lim (1 - 1e-12)``, cut into ``scan_points - 1`` equal cells (symmetric
+    about 0). On a cell ``[x0, x1]`` of width h the code has a rigorous bound
+    ``Lambda >= |dK/dq|``: per spring ``|dK_i/dq| <= k_i (c1 c2 + L_i^0 |dB_i/dd|)`` with
+    ``|dB/dd| <= 1.385 sqrt(c1 c2) + 3 (c1 c2)^(3/2) min(dc^2 / L_min^4, 0.2863 / dc^2)``
+    (``B_i`` as in :func:`stiffness`, ``dc = c1 - c2``, ``L_min`` the shorter of the spring's
+    lengths at the cell ends, which is its minimum over the cell), hence
+    ``|K| <= Kbar = (|K(x0)| + |K(x1)| + Lambda h) / 2`` on the cell. A cell is settled when
+
+    - ``|f(x0)| + |f(x1)| > Kbar h`` with f of one sign: f has no root in it; or
+    - ``|K(x0)| + |K(x1)| > Lambda h``: K has no zero, f is strictly monotonic, and the cell
+      holds a root exactly when f changes sign on it (refined by Brent's method to ~1e-15
+      rad; an exact zero at a cell end is that root).
+
+    Otherwise it is halved. Halving stops when ``|f| <= tol`` is certain on the whole cell
+    (``(|f(x0)| + |f(x1)| + Kbar h) / 2 <= tol``, ``tol = 1e-12 ((k1 + k2) c1 c2 +
+    |M_ext|)``: f vanishes there within rounding) or at width ``1e-15 q_lim``. Runs of such
+    unresolved cells are near-multiple roots: each sign change of f in them is a root, and
+    a run without one is a tangent (double) root at its point of smallest ``|f|`` when that
+    is ``<= tol``, reported with its (near-zero) stiffness as not stable. Finally consecutive
+    roots with ``|f| <= tol`` all the way between them (sampled) are merged into one, the one
+    with the smallest ``|f|`` (then ``|q|``), e.g. the triple root at the eq. (2) threshold.
+    Every evaluation of f and K is allowed a rounding error of ``64 eps`` times the sum of the
+    magnitudes of its terms in the tests above.
+
+    Guarantee: every root of f in ``[-e, e]`` is reported, exactly once, except that roots
+    inside a stretch where ``|f| <= tol`` throughout (not separable from rounding) are
+    reported as one equilibrium, and roots in ``e < |q| < q_lim`` (within ``1e-12 q_lim`` of a
+    limit) are not searched. (If more than 400,000 evaluations were needed, the cells left
+    would be treated as unresolved; no test case comes near.)
 
     Parameters
     ----------
     seg : Segment
     rest_lengths : array_like, shape (2,)
-        ``(L1^0, L2^0)``; must be positive and finite.
+        ``(L1^0, L2^0)``; must be positive and finite with ``L^0 / b`` in the accepted range
+        (``b`` = :attr:`Segment.length_scale`).
     m_ext : float
-        External torque on the distal triangle, CCW positive.
+        External torque on the distal triangle, CCW positive; ``|M_ext| / (k b^2)`` in the
+        accepted range or 0 (``k`` = :attr:`Segment.stiffness_scale`).
+    scan_points : int
+        Points of the initial grid (at least 3).
 
     Returns
     -------
     EquilibriaResult
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for rest lengths or M_ext that are not finite, not positive
+        (rest lengths) or outside the accepted range.
     """
     r = as_finite_array("rest_lengths", rest_lengths, shape_tail=(2,))
     if r.shape != (2,):
         raise invalid(f"rest_lengths must be two numbers (L1_0, L2_0), got shape {r.shape}")
     if np.any(r <= 0):
         raise invalid(f"rest_lengths must be positive, got {r.tolist()}")
+    b = seg.length_scale
+    check_magnitude("rest_lengths", r, b, "b")
     m_arr = as_finite_array("m_ext", m_ext)
     if m_arr.ndim != 0:
         raise invalid(f"m_ext must be a scalar, got shape {m_arr.shape}")
     m_ext = float(m_arr)
+    check_magnitude("m_ext", m_ext, seg.stiffness_scale * b * b, "k b^2", allow_zero=True)
+    n_points = int(scan_points)
+    if n_points < 3:
+        raise invalid(f"scan_points must be at least 3, got {scan_points!r}")
+
     qlim = seg.joint_limit
     # stay strictly inside the open interval |q| < q_lim
     edge = qlim * (1.0 - 1e-12)
-    grid = np.linspace(-edge, edge, int(scan_points))
+    # symmetric grid with q = 0 on it (for a symmetric segment f is odd in q, exactly)
+    half = np.linspace(0.0, edge, (n_points + 1) // 2)
+    grid = np.concatenate([-half[:0:-1], half])
 
     def f(x):
         return float(torque(seg, x, r)) + m_ext
@@ -558,38 +616,174 @@ def equilibria(
     def kfun(x):
         return float(stiffness(seg, x, r))
 
-    Kg = stiffness(seg, grid, r)
-    crit = []
-    for i in np.flatnonzero(np.sign(Kg[:-1]) * np.sign(Kg[1:]) < 0):
-        crit.append(brentq(kfun, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15, maxiter=200))
-    crit.extend(grid[np.flatnonzero(Kg == 0.0)].tolist())
-    nodes = np.unique(np.concatenate([[-edge], np.asarray(crit, dtype=float), [edge]]))
-    fn = np.array([f(x) for x in nodes])
-    # scale of the torque for a rounding-level tolerance on double roots
     scale = (seg.k1 + seg.k2) * seg.c1 * seg.c2 + abs(m_ext)
     tol = 1e-12 * scale
-    roots: list[float] = []
-    for j in range(len(nodes) - 1):
-        lo, hi, flo, fhi = nodes[j], nodes[j + 1], fn[j], fn[j + 1]
-        if flo == 0.0:
-            roots.append(lo)
-        elif flo * fhi < 0:
-            roots.append(brentq(f, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=200))
-    if fn[-1] == 0.0:
-        roots.append(nodes[-1])
-    # tangent (double) roots at interior critical points
-    for j in range(1, len(nodes) - 1):
-        if abs(fn[j]) <= tol and all(abs(nodes[j] - x) > 1e-9 for x in roots):
-            roots.append(nodes[j])
+    monotone, unresolved, zeros = _isolate(seg, r, m_ext, grid, tol, _MIN_CELL * qlim)
+
+    roots: list[tuple[float, bool]] = [(x, False) for x in zeros]  # (q, tangent)
+    for x0, x1, f0, f1 in monotone:
+        roots.append((_brent(f, x0, x1, f0, f1), False))
+    for cluster in _clusters(unresolved):
+        roots.extend(_cluster_roots(cluster, f, kfun, tol, zeros))
     roots.sort()
-    roots = _merge_degenerate(roots, f, tol)
+    tangent = {x: t for x, t in roots}
+    merged = _merge_degenerate(sorted(tangent), f, tol)
     eqs = []
-    for x in roots:
+    for x in merged:
         K = kfun(x)
-        eqs.append(Equilibrium(q=float(x), stiffness=K, stable=bool(K > 0.0)))
+        eqs.append(Equilibrium(q=float(x), stiffness=K, stable=bool(K > 0.0 and not tangent[x])))
     return EquilibriaResult(
         equilibria=tuple(eqs), rest_lengths=(float(r[0]), float(r[1])), m_ext=m_ext
     )
+
+
+def _cell_data(seg: Segment, r, m_ext: float, x: np.ndarray) -> dict:
+    """f, K, their rounding allowances and the spring lengths at the points x (n,)."""
+    s1, s2 = _springs(seg, x)
+    r1, r2 = float(r[0]), float(r[1])
+    k1, k2, cc = seg.k1, seg.k2, seg.c1 * seg.c2
+    fval = _torque_of(seg, s1, s2, r1, r2) + m_ext
+    K = _stiffness_of(seg, s1, s2, r1, r2)
+    # sizes of the terms of f and K (eq. 1 and its derivative): rounding is relative to these
+    f_terms = k1 * np.abs(s1.g) * (s1.L + r1) + k2 * np.abs(s2.g) * (s2.L + r2) + abs(m_ext)
+    K_terms = k1 * (cc + r1 * _b_size(s1)) + k2 * (cc + r2 * _b_size(s2))
+    return {
+        "x": x,
+        "f": fval,
+        "K": K,
+        "ef": _EVAL_RTOL * f_terms,
+        "eK": _EVAL_RTOL * K_terms,
+        "L1": s1.L,
+        "L2": s2.L,
+    }
+
+
+def _b_size(s: _Spring):
+    """Sum of the magnitudes of the two terms of B (for the rounding allowance of K)."""
+    if s._rho is None:
+        return np.abs(0.25 * s._u)
+    ratio = s._dc / s.L
+    return np.abs(0.25 * s._u * s._rho**3) + s._cc * ratio * ratio / s.L
+
+
+def _stiffness_slope_bound(seg: Segment, r, Lmin1, Lmin2):
+    """Rigorous bound on |dK/dq| over cells whose shorter spring lengths are Lmin1, Lmin2.
+
+    ``K_i = k_i (c1 c2 cos d_i + L_i^0 B(d_i))`` (see :func:`stiffness`), so
+    ``|dK_i/dq| <= k_i (c1 c2 + L_i^0 |B'(d)|)``. With ``u = 2 sqrt(c1 c2) sin(d/2)``,
+    ``w = du/dd = sqrt(c1 c2) cos(d/2)``, ``L^2 = dc^2 + u^2``, ``c1 c2 sin d = u w``:
+    ``B' = (u^3 w / L^3)(1 - 3u^2/(4L^2)) + dc^2 u w / L^3 + 3 c1 c2 dc^2 cos(d) u w / L^5``.
+    Bounds: ``|u| <= L``, ``|w| <= sqrt(c1 c2)``; ``dc^2 |u| / L^3 <= max_t t/(1+t^2)^(3/2)
+    = 0.3849``; ``dc^2 |u| / L^5 <= min(dc^2 / L^4, max_t t/(1+t^2)^(5/2) / dc^2)`` with
+    ``max_t t/(1+t^2)^(5/2) = 0.28622`` (t = |u/dc|), and ``L >= L_min`` on the cell because
+    ``sin^2(d/2)`` has no interior minimum for d in (0, 2 pi).
+    """
+    _, dc = _exact_constants(seg.a1, seg.b1, seg.a2, seg.b2)
+    cc = seg.c1 * seg.c2
+    rc = math.sqrt(cc)
+    out = 0.0
+    for k, ri, Lmin in ((seg.k1, float(r[0]), Lmin1), (seg.k2, float(r[1]), Lmin2)):
+        dB = 1.385 * rc  # 1 + 0.3849, rounded up
+        if dc != 0.0:
+            Lm = Lmin * (1.0 - 1e-9)  # the computed lengths are accurate to a few ulps
+            # written so that no intermediate overflows for any units
+            near = (dc / Lm) ** 2 * (cc / Lm) * (rc / Lm)
+            far = 0.28623 * (cc / abs(dc)) * (rc / abs(dc))
+            dB = dB + 3.0 * np.minimum(near, far)
+        out = out + k * (cc + ri * dB)
+    return out
+
+
+def _isolate(seg, r, m_ext, grid, tol, h_min):
+    """Cells of the grid, halved until settled (see :func:`equilibria`).
+
+    Returns ``(monotone, unresolved, zeros)``: monotone cells with a sign change of f as
+    tuples ``(x0, x1, f0, f1)``, unresolved cells as ``(x0, x1, f0, f1, K0, K1)`` and the
+    evaluation points where f is exactly 0.
+    """
+    d = _cell_data(seg, r, m_ext, grid)
+    zeros = grid[d["f"] == 0.0].tolist()
+    lo = {k: v[:-1] for k, v in d.items()}
+    hi = {k: v[1:] for k, v in d.items()}
+    monotone, unresolved = [], []
+    evaluated = grid.size
+    while lo["x"].size:
+        h = hi["x"] - lo["x"]
+        lam = _stiffness_slope_bound(
+            seg, r, np.minimum(lo["L1"], hi["L1"]), np.minimum(lo["L2"], hi["L2"])
+        )
+        aK0, aK1 = np.abs(lo["K"]) + lo["eK"], np.abs(hi["K"]) + hi["eK"]
+        kbar = 0.5 * (aK0 + aK1 + lam * h)
+        f0, f1 = lo["f"], hi["f"]
+        same = f0 * f1 > 0.0
+        no_root = same & (np.abs(f0) - lo["ef"] + np.abs(f1) - hi["ef"] > kbar * h)
+        mono = (lo["K"] * hi["K"] > 0.0) & (
+            np.abs(lo["K"]) - lo["eK"] + np.abs(hi["K"]) - hi["eK"] > lam * h
+        )
+        in_band = 0.5 * (np.abs(f0) + lo["ef"] + np.abs(f1) + hi["ef"] + kbar * h) <= tol
+        settled = no_root | mono
+        crossing = mono & ~no_root & (f0 * f1 < 0.0)
+        for j in np.flatnonzero(crossing):
+            monotone.append((lo["x"][j], hi["x"][j], f0[j], f1[j]))
+        stop = ~settled & (in_band | (h <= h_min) | (evaluated > _MAX_POINTS))
+        for j in np.flatnonzero(stop):
+            unresolved.append((lo["x"][j], hi["x"][j], f0[j], f1[j], lo["K"][j], hi["K"][j]))
+        split = ~settled & ~stop
+        if not np.any(split):
+            break
+        a = {k: v[split] for k, v in lo.items()}
+        c = {k: v[split] for k, v in hi.items()}
+        mid = _cell_data(seg, r, m_ext, 0.5 * (a["x"] + c["x"]))
+        evaluated += mid["x"].size
+        zeros.extend(mid["x"][mid["f"] == 0.0].tolist())
+        lo = {k: np.concatenate([a[k], mid[k]]) for k in a}
+        hi = {k: np.concatenate([mid[k], c[k]]) for k in c}
+    return monotone, unresolved, zeros
+
+
+def _brent(fun, a, b, fa, fb):
+    """Root of fun in [a, b] where the vectorised evaluation gave fa, fb of opposite signs.
+
+    The scalar evaluation can differ from the vectorised one in the last bit: if it sees no
+    sign change at the ends, the root is at the end where it sees the smaller |fun|.
+    """
+    ya, yb = fun(a), fun(b)
+    if ya == 0.0:
+        return a
+    if yb == 0.0:
+        return b
+    if ya * yb > 0.0:
+        return a if abs(ya) <= abs(yb) else b
+    return brentq(fun, a, b, xtol=1e-15, rtol=1e-15, maxiter=200)
+
+
+def _clusters(cells):
+    """Group unresolved cells into runs of adjacent cells (sorted by q)."""
+    cells = sorted(cells)
+    runs: list[list[tuple]] = []
+    for c in cells:
+        if runs and runs[-1][-1][1] == c[0]:
+            runs[-1].append(c)
+        else:
+            runs.append([c])
+    return runs
+
+
+def _cluster_roots(cells, f, kfun, tol, zeros):
+    """Roots in one run of unresolved cells: each sign change of f, else a tangent root."""
+    out = [(_brent(f, x0, x1, f0, f1), False) for x0, x1, f0, f1, _, _ in cells if f0 * f1 < 0]
+    lo_q, hi_q = cells[0][0], cells[-1][1]
+    if out or any(lo_q <= z <= hi_q for z in zeros):
+        return out
+    # no sign change: f touches zero (a double root) if |f| <= tol somewhere; candidates are
+    # the cell ends and the zeros of K (the extrema of f) inside the run
+    cand = [(abs(f0), x0) for x0, _, f0, _, _, _ in cells] + [(abs(cells[-1][3]), hi_q)]
+    for x0, x1, _, _, K0, K1 in cells:
+        if K0 * K1 < 0.0:
+            xc = _brent(kfun, x0, x1, K0, K1)
+            cand.append((abs(f(xc)), xc))
+    best, xb = min(cand)
+    return [(xb, True)] if best <= tol else []
 
 
 def _merge_degenerate(roots: list[float], f, tol: float) -> list[float]:
@@ -638,11 +832,18 @@ class ControlLawResult:
     stable : ndarray of bool
         ``K > 0``.
     status : ndarray of str
-        ``"ok"``, ``"joint_limits"``, ``"singular_control"`` or ``"nonpositive_rest_length"``.
+        Per element the first that applies of ``"joint_limits"`` (``|q| >= q_lim``),
+        ``"singular_control"`` (``dM/dDelta = 0``), ``"nonpositive_rest_length"`` and
+        ``"unstable_configuration"`` (the configuration produced has ``K <= 0``: the segment
+        under this pure torque would not stay there); else ``"ok"``. Where the status is
+        ``nonpositive_rest_length`` or ``unstable_configuration`` every number is kept
+        (delta, rest_lengths, stiffness and sensitivity are finite). Eq. (2) for the
+        parameters is not judged here (a bent configuration can be stable where the straight
+        one is not).
     success : ndarray of bool
-        ``status == "ok"``. Stability is reported as data and does not fail the result.
+        ``status == "ok"``.
     message : str
-        Explanation of the first failure, empty on success.
+        Explanation of the first failure (in the order above), empty on success.
     """
 
     q: np.ndarray
@@ -680,10 +881,20 @@ def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
     Raises
     ------
     DualTriangleError
-        ``invalid_parameters`` for non-finite q or m_ext.
+        ``invalid_parameters`` for non-finite q or m_ext, or ``|M_ext| / (k b^2)`` outside the
+        accepted range (``k``, ``b``: :attr:`Segment.stiffness_scale`,
+        :attr:`Segment.length_scale`; 0 is accepted).
     """
     q = as_finite_array("q", q)
     m_ext = as_finite_array("m_ext", m_ext)
+    b = seg.length_scale
+    check_magnitude("m_ext", m_ext, seg.stiffness_scale * b * b, "k b^2", allow_zero=True)
+    return _control_law(seg, q, m_ext)
+
+
+def _control_law(seg: Segment, q, m_ext, *, judge_stability: bool = True) -> ControlLawResult:
+    """:func:`control_law` on validated (finite) arrays; ``judge_stability=False`` leaves
+    ``unstable_configuration`` out of the statuses (the chain judges its whole Hessian)."""
     q, m_ext = np.broadcast_arrays(q, m_ext)
     q = q.astype(float, copy=True)
     m_ext = m_ext.astype(float, copy=True)
@@ -701,6 +912,10 @@ def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
     K = stiffness(seg, qs, rest)
     sens = K / dM_safe
     nonpos = np.any(rest <= 0.0, axis=-1) & ~beyond & ~singular
+    # K <= 0: the configuration produced is not stable under this torque (contract item 1)
+    unstable = (K <= 0.0) & ~beyond & ~singular & ~nonpos
+    if not judge_stability:
+        unstable = np.zeros_like(unstable)
 
     bad = beyond | singular
     delta = np.where(bad, np.nan, delta)
@@ -709,6 +924,7 @@ def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
     sens = np.where(bad, np.nan, sens)
 
     status = np.full(q.shape, OK, dtype=object)
+    status[unstable] = "unstable_configuration"
     status[nonpos] = "nonpositive_rest_length"
     status[singular] = "singular_control"
     status[beyond] = "joint_limits"
@@ -724,6 +940,12 @@ def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
         message = (
             f"rest lengths {rest.reshape(-1, 2)[i].tolist()} for q = {float(q.ravel()[i])!r} rad, "
             f"m_ext = {float(m_ext.ravel()[i])!r} are not all positive"
+        )
+    elif np.any(unstable):
+        i = np.flatnonzero(unstable.ravel())[0]
+        message = (
+            f"q = {float(q.ravel()[i])!r} rad under M_ext = {float(m_ext.ravel()[i])!r} is "
+            f"unstable: stiffness K = {float(K.ravel()[i])!r} <= 0"
         )
     return ControlLawResult(
         q=q,
