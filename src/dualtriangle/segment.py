@@ -527,6 +527,11 @@ _MIN_CELL = 1e-15
 # at most this many evaluation points in the refinement (never reached in the tests; beyond
 # it the remaining cells are treated as unresolved, see the docstring)
 _MAX_POINTS = 400_000
+# f "vanishes within rounding" where |f| <= _ZERO_BAND times its rounding allowance there. The
+# margin over the allowance itself keeps the cells that are neither provably root-free nor
+# provably within the band few: with a band equal to the allowance, a stretch where |f| is
+# about the allowance would be halved down to the width where the sign of K is certain.
+_ZERO_BAND = 16.0
 
 
 def equilibria(
@@ -548,22 +553,24 @@ def equilibria(
       holds a root exactly when f changes sign on it (refined by Brent's method to ~1e-15
       rad; an exact zero at a cell end is that root).
 
-    Otherwise it is halved. Halving stops when ``|f| <= tol`` is certain on the whole cell
-    (``(|f(x0)| + |f(x1)| + Kbar h) / 2 <= tol``, ``tol = 1e-12 ((k1 + k2) c1 c2 +
-    |M_ext|)``: f vanishes there within rounding) or at width ``1e-15 q_lim``. Runs of such
-    unresolved cells are near-multiple roots: each sign change of f in them is a root, and
-    a run without one is a tangent (double) root at its point of smallest ``|f|`` when that
-    is ``<= tol``, reported with its (near-zero) stiffness as not stable. Finally consecutive
-    roots with ``|f| <= tol`` all the way between them (sampled) are merged into one, the one
-    with the smallest ``|f|`` (then ``|q|``), e.g. the triple root at the eq. (2) threshold.
-    Every evaluation of f and K is allowed a rounding error of ``64 eps`` times the sum of the
-    magnitudes of its terms in the tests above.
+    Otherwise it is halved. Every evaluation of f and K is allowed a rounding error ``e_f``,
+    ``e_K`` of ``64 eps`` times the sum of the magnitudes of its terms (``e_f`` is subtracted
+    from ``|f|`` and ``e_K`` from ``|K|`` in the tests above, and added in ``Kbar``); f
+    "vanishes within rounding" where ``|f| <= 16 e_f``. Halving stops when that is certain
+    on the whole cell (``(|f(x0)| + |f(x1)| + e_f(x0) + e_f(x1) + Kbar h) / 2 <= 16
+    max(e_f(x0), e_f(x1))``) or at width ``1e-15 q_lim``. In runs of such unresolved cells
+    each sign change of f is a root; a run without one is a tangent (double) root at its
+    point of smallest ``|f|`` if f vanishes within rounding there. Finally consecutive roots
+    between which f vanishes within rounding (on 17 samples) are merged into one, kept where
+    ``|f|`` is smallest (then ``|q|``), e.g. the triple root at the eq. (2) threshold.
+    Tangent and merged roots are reported with their (near-zero) stiffness as not stable.
 
-    Guarantee: every root of f in ``[-e, e]`` is reported, exactly once, except that roots
-    inside a stretch where ``|f| <= tol`` throughout (not separable from rounding) are
-    reported as one equilibrium, and roots in ``e < |q| < q_lim`` (within ``1e-12 q_lim`` of a
-    limit) are not searched. (If more than 400,000 evaluations were needed, the cells left
-    would be treated as unresolved; no test case comes near.)
+    Guarantee: every root of f in ``[-e, e]`` is reported, each once; the only exceptions
+    are roots not separable from rounding (closer together than ``1e-15 q_lim``, or inside a
+    stretch where f vanishes within rounding throughout), which are reported as one
+    equilibrium, and roots in ``e < |q| < q_lim`` (within ``1e-12 q_lim`` of a limit), which
+    are not searched. (Past 400,000 evaluations the cells left would be treated as
+    unresolved; no case seen comes near: the hardest take about 6,000.)
 
     Parameters
     ----------
@@ -616,22 +623,26 @@ def equilibria(
     def kfun(x):
         return float(stiffness(seg, x, r))
 
-    scale = (seg.k1 + seg.k2) * seg.c1 * seg.c2 + abs(m_ext)
-    tol = 1e-12 * scale
-    monotone, unresolved, zeros = _isolate(seg, r, m_ext, grid, tol, _MIN_CELL * qlim)
+    def near_zero(x):
+        # |f| within _ZERO_BAND rounding allowances at the points x (shape (n,))
+        d = _cell_data(seg, r, m_ext, np.asarray(x, dtype=float))
+        return np.abs(d["f"]) <= _ZERO_BAND * d["ef"]
+
+    data = _cell_data(seg, r, m_ext, grid)
+    monotone, unresolved, zeros = _isolate(seg, r, m_ext, data, _MIN_CELL * qlim)
 
     roots: list[tuple[float, bool]] = [(x, False) for x in zeros]  # (q, tangent)
     for x0, x1, f0, f1 in monotone:
         roots.append((_brent(f, x0, x1, f0, f1), False))
     for cluster in _clusters(unresolved):
-        roots.extend(_cluster_roots(cluster, f, kfun, tol, zeros))
+        roots.extend(_cluster_roots(cluster, f, kfun, near_zero, zeros))
     roots.sort()
     tangent = {x: t for x, t in roots}
-    merged = _merge_degenerate(sorted(tangent), f, tol)
     eqs = []
-    for x in merged:
+    for x, merged in _merge_degenerate(sorted(tangent), f, near_zero):
         K = kfun(x)
-        eqs.append(Equilibrium(q=float(x), stiffness=K, stable=bool(K > 0.0 and not tangent[x])))
+        stable = K > 0.0 and not tangent[x] and not merged
+        eqs.append(Equilibrium(q=float(x), stiffness=K, stable=bool(stable)))
     return EquilibriaResult(
         equilibria=tuple(eqs), rest_lengths=(float(r[0]), float(r[1])), m_ext=m_ext
     )
@@ -694,19 +705,19 @@ def _stiffness_slope_bound(seg: Segment, r, Lmin1, Lmin2):
     return out
 
 
-def _isolate(seg, r, m_ext, grid, tol, h_min):
-    """Cells of the grid, halved until settled (see :func:`equilibria`).
+def _isolate(seg, r, m_ext, d, h_min):
+    """Cells of the grid (``d`` = :func:`_cell_data` of it), halved until settled (see
+    :func:`equilibria`).
 
     Returns ``(monotone, unresolved, zeros)``: monotone cells with a sign change of f as
     tuples ``(x0, x1, f0, f1)``, unresolved cells as ``(x0, x1, f0, f1, K0, K1)`` and the
     evaluation points where f is exactly 0.
     """
-    d = _cell_data(seg, r, m_ext, grid)
-    zeros = grid[d["f"] == 0.0].tolist()
+    zeros = d["x"][d["f"] == 0.0].tolist()
     lo = {k: v[:-1] for k, v in d.items()}
     hi = {k: v[1:] for k, v in d.items()}
     monotone, unresolved = [], []
-    evaluated = grid.size
+    evaluated = d["x"].size
     while lo["x"].size:
         h = hi["x"] - lo["x"]
         lam = _stiffness_slope_bound(
@@ -720,6 +731,7 @@ def _isolate(seg, r, m_ext, grid, tol, h_min):
         mono = (lo["K"] * hi["K"] > 0.0) & (
             np.abs(lo["K"]) - lo["eK"] + np.abs(hi["K"]) - hi["eK"] > lam * h
         )
+        tol = _ZERO_BAND * np.maximum(lo["ef"], hi["ef"])
         in_band = 0.5 * (np.abs(f0) + lo["ef"] + np.abs(f1) + hi["ef"] + kbar * h) <= tol
         settled = no_root | mono
         crossing = mono & ~no_root & (f0 * f1 < 0.0)
@@ -769,42 +781,45 @@ def _clusters(cells):
     return runs
 
 
-def _cluster_roots(cells, f, kfun, tol, zeros):
+def _cluster_roots(cells, f, kfun, near_zero, zeros):
     """Roots in one run of unresolved cells: each sign change of f, else a tangent root."""
     out = [(_brent(f, x0, x1, f0, f1), False) for x0, x1, f0, f1, _, _ in cells if f0 * f1 < 0]
     lo_q, hi_q = cells[0][0], cells[-1][1]
     if out or any(lo_q <= z <= hi_q for z in zeros):
         return out
-    # no sign change: f touches zero (a double root) if |f| <= tol somewhere; candidates are
-    # the cell ends and the zeros of K (the extrema of f) inside the run
+    # no sign change: f touches zero (a double root) if |f| is within rounding somewhere (see
+    # near_zero in equilibria); candidates are the cell ends and the zeros of K (the extrema
+    # of f) inside the run
     cand = [(abs(f0), x0) for x0, _, f0, _, _, _ in cells] + [(abs(cells[-1][3]), hi_q)]
     for x0, x1, _, _, K0, K1 in cells:
         if K0 * K1 < 0.0:
             xc = _brent(kfun, x0, x1, K0, K1)
             cand.append((abs(f(xc)), xc))
-    best, xb = min(cand)
-    return [(xb, True)] if best <= tol else []
+    xb = min(cand)[1]
+    return [(xb, True)] if near_zero([xb])[0] else []
 
 
-def _merge_degenerate(roots: list[float], f, tol: float) -> list[float]:
-    """Merge roots that rounding split off one multiple root.
+def _merge_degenerate(roots: list[float], f, near_zero) -> list[tuple[float, bool]]:
+    """Merge roots that rounding split off one multiple root; ``(q, merged)`` pairs.
 
     Exactly at the eq. (2) threshold ``M(q)`` has a triple root at 0; rounding of ``K(0)``
-    at the 1e-16 level turns it into three roots a few 1e-6 rad apart with ``|f|`` below
-    ``tol`` all the way between them. Consecutive roots with ``|f| <= tol`` on a fine sample
-    of the interval between them are one equilibrium: keep the one where ``|f|`` is smallest.
+    at the 1e-16 level turns it into three roots a few 1e-6 rad apart with ``|f|`` within
+    rounding all the way between them. Consecutive roots with ``near_zero`` true on a sample
+    of 17 points from one to the next are one equilibrium: keep the one where ``|f|`` is
+    smallest (then ``|q|``). ``merged`` is True where more than one root was merged:
+    consecutive simple roots have stiffnesses of opposite signs, so stability is not certain.
     """
     if len(roots) < 2:
-        return roots
+        return [(x, False) for x in roots]
     clusters = [[roots[0]]]
     for x in roots[1:]:
         lo = clusters[-1][-1]
         probe = np.linspace(lo, x, 17)
-        if np.all(np.abs([f(t) for t in probe]) <= tol):
+        if np.all(near_zero(probe)):
             clusters[-1].append(x)
         else:
             clusters.append([x])
-    return [min(c, key=lambda t: (abs(f(t)), abs(t))) for c in clusters]
+    return [(min(c, key=lambda t: (abs(f(t)), abs(t))), len(c) > 1) for c in clusters]
 
 
 # --------------------------------------------------------------------------------------
