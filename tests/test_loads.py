@@ -300,3 +300,82 @@ def test_hessian_is_affine_in_the_load_factor_and_margin_is_a_pencil_eigenvalue(
         assert m == pytest.approx(min(lam_stab, lam_rest), rel=1e-9)
         checked += 1
     assert checked >= 10
+
+
+def test_control_inputs_do_not_inherit_the_segment_verdict():
+    # one segment with a/b = 0.5, L0 = 1: K(0) = k (L0 b - 2 (b^2 - a^2)) = -0.5 by hand.
+    # A tensile end-point force F = (1, 0) at the straight pose gives tau = 0 (Delta = 0) and
+    # H = K - F . d2p/dq2 = K + Fx l = -0.5 + 1 = 0.5 (l = b2 = 1): the chain is stable.
+    seg = Segment.symmetric(a=0.5, b=1.0, k=1.0, L0=1.0)
+    arm = Manipulator((seg,))
+    q, F = np.zeros(1), np.array([1.0, 0.0])
+    tau = ld.joint_torques(arm, q, F)
+    assert tau.tolist() == [0.0]
+    from dualtriangle import segment as sg
+
+    assert sg.control_law(seg, 0.0, 0.0).status == "unstable_configuration"
+    ci = ld.control_inputs(arm, q, tau)
+    assert ci.status == "ok" and ci.success
+    assert ci.segment_status.tolist() == ["ok"]
+    assert ci.stiffness[0] == pytest.approx(-0.5, abs=1e-12)
+    H = ld.potential_hessian(arm, q, ci.rest_lengths, F)
+    assert ld.hessian_eigenvalues(H)[0] == pytest.approx(0.5, abs=1e-12)
+    # and a batch with other failures keeps today's codes and order
+    ci = ld.control_inputs(arm, np.array([[0.0], [0.0]]), np.array([[0.0], [-5.0]]))
+    assert ci.status.tolist() == ["ok", "nonpositive_rest_length"]
+
+
+FORCE_FUNCTIONS = [
+    ("joint_torques", lambda F: ld.joint_torques(PAPER, np.full(3, 0.1), F)),
+    ("potential_energy", lambda F: ld.potential_energy(PAPER, np.full(3, 0.1), REST, F)),
+    ("potential_gradient", lambda F: ld.potential_gradient(PAPER, np.full(3, 0.1), REST, F)),
+    ("potential_hessian", lambda F: ld.potential_hessian(PAPER, np.full(3, 0.1), REST, F)),
+    ("load_margin", lambda F: ld.load_margin(PAPER, np.full(3, 0.1), F)),
+]
+REST = np.full((3, 2), 0.7)
+
+
+@pytest.mark.parametrize("name,fn", FORCE_FUNCTIONS)
+@pytest.mark.parametrize("force", [(1e308, 0.0), (0.0, -2e6), (1e-7, 0.0), [(0.1, 0), (0, 1e9)]])
+def test_forces_out_of_range_raise_invalid_parameters(name, fn, force):
+    # issue 7: load_margin with (1e308, 0) raised LinAlgError
+    with pytest.raises(DualTriangleError) as exc:
+        fn(force)
+    assert exc.value.code == "invalid_parameters"
+    assert "force" in str(exc.value) and "accepted range" in str(exc.value)
+
+
+@pytest.mark.parametrize("name,fn", FORCE_FUNCTIONS)
+@pytest.mark.parametrize("force", [(0.0, 0.0), (1e6, 0.0), (0.0, -1e-6), (6e5, 8e5)])
+def test_forces_at_the_ends_of_the_range_are_accepted(name, fn, force):
+    # no RuntimeWarning (the suite makes them errors), finite results
+    out = fn(force)
+    assert out is None or np.all(np.isfinite(out))
+
+
+def test_force_range_is_relative_to_the_arm_scales():
+    # k b = 1e-3 * 1e3 = 1: the same numbers in other units
+    arm = Manipulator.symmetric(3, a=1.1e3, b=1e3, k=1e-3, L0=0.7e3)
+    q = np.array([0.1, -0.2, 0.3])
+    m = ld.load_margin(arm, q, (0.0, -0.05))
+    assert m == pytest.approx(ld.load_margin(PAPER, q, (0.0, -0.05)), rel=1e-9)
+    with pytest.raises(DualTriangleError, match="force"):
+        ld.load_margin(arm, q, (0.0, 2e6))
+
+
+def test_rest_lengths_and_torques_out_of_range_raise():
+    q = np.full(3, 0.1)
+    with pytest.raises(DualTriangleError, match="rest_lengths"):
+        ld.potential_energy(PAPER, q, np.full((3, 2), 1e300))
+    with pytest.raises(DualTriangleError, match="rest_lengths"):
+        ld.potential_hessian(PAPER, q, np.full((3, 2), -2e6), (0.0, 0.0))
+    # zero and tiny rest lengths stay accepted (a load scan passes through them)
+    assert np.isfinite(ld.potential_energy(PAPER, q, np.full((3, 2), 1e-17)))
+    # joint torques: at most what an accepted force gives, 1e6 k b times the total link
+    # length (5 b for this arm: links 2b, 2b and a last half-link b)
+    with pytest.raises(DualTriangleError, match="tau"):
+        ld.control_inputs(PAPER, q, np.array([0.0, 1e300, 0.0]))
+    with pytest.raises(DualTriangleError, match="tau"):
+        ld.control_inputs(PAPER, q, np.array([0.0, 5.1e6, 0.0]))
+    ci = ld.control_inputs(PAPER, q, np.array([0.0, 1e-9, 0.0]))  # small torques are fine
+    assert ci.status == "ok"

@@ -336,3 +336,69 @@ def test_threshold_triple_root_is_one_equilibrium():
     assert abs(res.equilibria[0].stiffness) < 1e-12
     # just below the threshold the pitchfork has opened: three equilibria again
     assert len(sg.equilibria(Segment.symmetric(a=0.5, L0=1.4999), (1.4999, 1.4999)).q) == 3
+
+
+def test_control_law_unstable_configuration_issue_example():
+    # issue 7: `control-law 0.3 --b 2` (a = 1.1, L0 = 0.7, k = 1) gave stiffness -4.04 as ok
+    a, b, k, L0, q = 1.1, 2.0, 1.0, 0.7, 0.3
+    seg = Segment.symmetric(a=a, b=b, k=k, L0=L0)
+    res = sg.control_law(seg, q)
+    # eq. (4) and K = -d/dq of eq. (3), by hand
+    delta = (L0 * b * math.sin(q / 2) - (b * b - a * a) * math.sin(q)) / (a * math.cos(q / 2))
+    K = (
+        2
+        * k
+        * (
+            (a * a - b * b) * math.cos(q)
+            + L0 * b * math.cos(q / 2) / 2
+            + delta * a * math.sin(q / 2) / 2
+        )
+    )
+    assert K < -4.0
+    assert res.status == "unstable_configuration" and not res.success and not res.stable
+    # every number is kept
+    assert float(res.delta) == pytest.approx(delta, abs=1e-13)
+    np.testing.assert_allclose(res.rest_lengths, [L0 - delta, L0 + delta], atol=1e-13)
+    assert float(res.stiffness) == pytest.approx(K, abs=1e-12)
+    assert float(res.sensitivity) == pytest.approx(K / (2 * k * a * math.cos(q / 2)), abs=1e-12)
+    assert "q = 0.3 rad under M_ext = 0.0 is unstable: stiffness K = -4.03" in res.message
+    assert "<= 0" in res.message
+
+
+def test_control_law_status_order_per_element():
+    # joint_limits, singular_control, nonpositive_rest_length, unstable_configuration.
+    # a/b = 0.5, L0 = 1: at q = 0, K = 2k((a^2 - b^2) + L0 b / 2) = -0.5 for any Delta (by
+    # hand from eq. 3); the outer pose q = 1.5 is stable
+    seg = BISTABLE
+    qlim = seg.joint_limit
+    res = sg.control_law(seg, [qlim, 0.0, 0.0, 1.5], [0.0, 2.0, 0.0, 0.0])
+    assert res.status.tolist() == [
+        "joint_limits",
+        "nonpositive_rest_length",  # K < 0 there too: the rest length comes first
+        "unstable_configuration",
+        "ok",
+    ]
+    np.testing.assert_allclose(res.stiffness[1:3], -0.5, atol=1e-12)
+    assert np.any(res.rest_lengths[1] <= 0) and res.stiffness[3] > 0
+    assert res.success.tolist() == [False, False, False, True]
+    assert np.all(np.isfinite(res.delta[1:])) and np.all(np.isfinite(res.sensitivity[1:]))
+    assert "joint limit" in res.message
+    only = sg.control_law(seg, [0.0, 1.5])
+    assert only.status.tolist() == ["unstable_configuration", "ok"]
+    assert "is unstable: stiffness K = -0.5" in only.message
+
+
+def test_control_law_external_torque_range():
+    with pytest.raises(DualTriangleError) as exc:
+        sg.control_law(PAPER, 0.1, 1e300)
+    assert exc.value.code == "invalid_parameters" and "m_ext" in str(exc.value)
+    with pytest.raises(DualTriangleError, match="m_ext"):
+        sg.control_law(PAPER, [0.1, 0.2], [0.0, 1e-7])  # |M_ext| / (k b^2) below 1e-6
+    # relative to the segment's own k b^2: b = 10, k = 3 gives k b^2 = 300
+    seg = Segment.symmetric(a=11.0, b=10.0, k=3.0, L0=7.0)
+    res = sg.control_law(seg, 0.1, 3e-4)  # 1e-6 k b^2: accepted (end of the range)
+    assert res.status == "ok"
+    ref = sg.control_law(PAPER, 0.1, 1e-6)  # the same arm in units of b and k
+    assert float(res.delta) == pytest.approx(10 * float(ref.delta), rel=1e-12)
+    with pytest.raises(DualTriangleError, match="m_ext"):
+        sg.control_law(seg, 0.1, 1e-4)
