@@ -5,7 +5,11 @@ Geometry (see ``docs/conventions.md``): triangle 1 (proximal) has base corners (
 corners O + R(q)(b2, +a2), O + R(q)(b2, -a2). Spring 1 joins the +y corners, spring 2 the
 -y corners. With c_i = sqrt(a_i^2 + b_i^2) and beta12 = atan(a1/b1) + atan(a2/b2) the spring
 lengths are L_i = sqrt(c1^2 + c2^2 + 2 c1 c2 cos(theta_i)), theta_1 = beta12 + q,
-theta_2 = beta12 - q (paper, text before eq. 1).
+theta_2 = beta12 - q (paper, text before eq. 1). They are computed in the equivalent form
+L_i^2 = (c1 - c2)^2 + 4 c1 c2 sin^2(d_i / 2) with the distances to the folds d_1 = q_lim - q,
+d_2 = q_lim + q (theta_i = pi - d_i) of the exact geometry (:func:`fold_distances`), and so
+are torque and stiffness: full relative precision up to the joint limit, also for equal or
+almost equal triangles, where the law of cosines cancels.
 
 ``M(q)`` is the torque the springs exert on the distal triangle about O, counter-clockwise
 positive, ``M = -dE/dq`` with ``E`` the spring energy; equilibrium is ``M(q) + M_ext = 0``
@@ -182,7 +186,7 @@ def _dec_sin_cos(x: Decimal) -> tuple[Decimal, Decimal]:
             return s, c
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=1 << 16)  # ~90 us per geometry; long chains stay cached
 def _exact_constants(a1: float, b1: float, a2: float, b2: float) -> tuple[float, float]:
     """``(q_lim_lo, dc)`` of the exact geometry of the float inputs, to about 1e-30 relative.
 
