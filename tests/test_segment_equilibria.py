@@ -247,3 +247,21 @@ def test_equilibria_at_the_ends_of_the_range(rest, m_ext):
     for e in res.equilibria:
         assert abs(float(sg.torque(seg, e.q, rest)) + m_ext) < 1e-13 * scale
     assert len(res.q) == len(dense_roots(seg, rest, m_ext))
+
+
+def test_root_near_the_fold_of_almost_equal_triangles():
+    # c1, c2 1e-6 apart: near the fold the stiffness term -k L^0 c1 c2 (c1 - c2)^2 cos(d) / L^3
+    # dominates and f has a root 2.3e-7 rad from the limit (L there is ~ |c1 - c2|); the
+    # exact f (mpmath, corner coordinates) changes sign across each reported root
+    seg = Segment(a1=1.1, b1=1, a2=1.1 * (1 + 1e-6), b2=1, k1=1, k2=1.3, L0=2.5)
+    rest, m_ext = (0.7, 0.9), -1.0
+    res = sg.equilibria(seg, rest, m_ext)
+    assert len(res.q) == 2
+    assert seg.joint_limit - abs(res.q[0]) < 1e-6
+    f = mp_f(seg, rest, m_ext)
+    with mp.workdps(50):
+        for e in res.equilibria:
+            h = 1e-9 * (seg.joint_limit - abs(e.q))
+            lo, hi = f(mp.mpf(e.q) - h), f(mp.mpf(e.q) + h)
+            assert lo * hi < 0
+            assert e.stable == (hi < lo)  # f decreasing: K = -f' > 0

@@ -574,7 +574,7 @@ def equilibria(
     stretch where f vanishes within rounding throughout), which are reported as one
     equilibrium, and roots in ``e < |q| < q_lim`` (within ``1e-12 q_lim`` of a limit), which
     are not searched. (Past 400,000 evaluations the cells left would be treated as
-    unresolved; no case seen comes near: the hardest take about 6,000.)
+    unresolved; no case seen comes near: the hardest, near-triple roots, take about 6,300.)
 
     Parameters
     ----------
