@@ -812,20 +812,15 @@ def test_solve_unloaded_target_that_the_load_breaks(capsys):
     assert code == 0 and min(min(r) for r in obj["rest_lengths"]) > 0
 
 
-def test_solve_simulation_mismatch_is_reported(capsys, monkeypatch):
-    # the simulator is the pipeline's referee: make it land elsewhere and the CLI must fail
-    from dualtriangle import pipeline, statics
-
-    real = statics.simulate
-
-    def off_by_a_bit(*args, **kwargs):
-        res = real(*args, **kwargs)
-        q = res.q + 1e-4
-        return type(res)(**{**res.__dict__, "q": q, "endpoint": kinematics.endpoint(ARM3, q)})
-
-    monkeypatch.setattr(pipeline.statics, "simulate", off_by_a_bit)
-    code, obj, _ = run(capsys, "solve", 5.0, 1.0)
+def test_solve_simulation_mismatch_is_reported(capsys):
+    # the simulator is the pipeline's referee: a target that is stable where the pipeline put
+    # it, but which the chain released from q0 under this compressive load does not reach (it
+    # comes to rest against the stop of joint 1), must fail with the simulator's reason
+    code, obj, _ = run(
+        capsys, "solve", 3.785787, 2.283936, "--force", -0.247618, -0.011965, "--q0", *PAPER_Q0
+    )
     assert_error(code, obj, "simulation_mismatch")
+    assert "joint stop of segment 1" in obj["error"]["message"]
 
 
 def test_solve_config_file_and_overrides(capsys):

@@ -299,9 +299,10 @@ def test_the_ranges_are_in_the_arms_own_units_ends_included():
 
 def test_control_law_breakdown_next_to_a_limit_is_a_status_not_an_error():
     # almost equal triangles (c1, c2 equal to 3e-16 relative): next to a joint limit a spring
-    # length rounds to zero in the printed form of eq. (1). The pipeline must return a result
-    # (no RuntimeWarning, no LinAlgError, no invalid_parameters for a valid request) and
-    # report "ok" only with finite control inputs that the simulator confirms.
+    # length rounded to zero in the printed form of eq. (1) (NaN Delta, RuntimeWarnings). With
+    # the lengths computed from the distance to the fold (segment.py, checked against mpmath
+    # in test_segment.py) Delta is finite, and the true answer appears: the spring compressed
+    # to almost nothing makes K hugely negative, so the loaded chain is unstable there.
     seg = Segment(a1=1.1, b1=1, a2=1.1000000000000003, b2=1, k1=1, k2=1, L0=2.5)
     arm = Manipulator((seg,) * 3)
     cases = [
@@ -315,11 +316,10 @@ def test_control_law_breakdown_next_to_a_limit_is_a_status_not_an_error():
     gap = np.min(arm.joint_limits - np.abs(sol.q), axis=1)
     assert np.all((gap > 0) & (gap < 1e-12))
     for i in range(len(T)):
-        assert sol.status[i] in ("ok", "singular_control"), sol.message
-        if sol.status[i] == "ok":
-            assert np.all(np.isfinite(sol.rest_lengths[i]))
-            assert sol.simulated.endpoint_error[i] <= 1e-8
-        else:
-            assert "no finite Delta" in sol.message or "singular" in sol.message
+        assert sol.status[i] == "unstable_configuration", sol.message
+        assert np.all(np.isfinite(sol.delta[i])) and np.all(np.isfinite(sol.rest_lengths[i]))
+        # the segment at its limit: K = -2.1216e9 k b^2 for the first target (60-digit mpmath
+        # second derivative of the energy from the corner geometry gives -2121623439.32)
+        assert sol.hessian_eigenvalues[i, 0] < -1e6
     one = solve(arm, T[0], F[0], q0=Q0, objective="sum-abs")
     assert one.status == sol.status[0]

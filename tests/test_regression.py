@@ -4,7 +4,8 @@ The cases and their results are in ``tests/regression/fixtures.json``, written b
 ``tests/regression/generate.py`` (read its docstring before regenerating: only for a
 documented change of numbers). Every case is re-run here with the current code, from the
 exact inputs stored in the file; statuses, messages, bools and ints must be equal and every
-float bit-identical (``np.array_equal`` with NaN equal to NaN, and the sign of zero kept).
+float bit-identical (``np.array_equal`` with NaN equal to NaN, and the sign of zero kept) on
+the library versions recorded in the file, and equal to 1e-9 relative on others (``EXACT``).
 Only the fields recorded in the file are compared, so fields added later (``target_error``,
 ``falls_to``) do not matter; ``load_margin`` None and NaN are the same (see
 ``generate.normalise``).
@@ -15,10 +16,13 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
+import re
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy
 
 _GENERATOR = Path(__file__).parent / "regression" / "generate.py"
 _spec = importlib.util.spec_from_file_location("_dualtriangle_regression", _GENERATOR)
@@ -27,6 +31,23 @@ _spec.loader.exec_module(gen)
 
 DATA = json.loads(gen.FIXTURES.read_text(encoding="utf-8"))
 SCHEMAS: dict[str, list[str]] = DATA["schemas"]
+
+# Bit-identity is a promise for the library versions the fixtures were made with (numpy's and
+# LAPACK's last bits change between releases). With other versions (a fresh CI install can get
+# a newer numpy) floats must agree to RTOL relative (ATOL absolute near zero), numbers inside
+# messages to 8 significant digits, and iteration counts are not compared.
+EXACT = DATA["versions"]["numpy"] == np.__version__ and (
+    DATA["versions"]["scipy"] == scipy.__version__
+    and DATA["versions"]["python"] == sys.version.split()[0]
+)
+RTOL, ATOL = 1e-9, 1e-10
+_NUMBER = re.compile(r"-?\d+\.\d+(?:e[-+]?\d+)?")
+
+
+def _rounded_numbers(text: str) -> str:
+    return _NUMBER.sub(lambda m: f"{float(m.group()):.8g}", text)
+
+
 ARMS = {name: gen.build_arm(spec) for name, spec in DATA["arms"].items()}
 
 
@@ -56,6 +77,9 @@ def _compare_floats(stored: str, current: str, path: str, out: list[str]) -> Non
     )
     if same:
         return
+    if not EXACT and np.array_equal(np.isnan(a), np.isnan(b)):
+        if np.allclose(a[finite], b[finite], rtol=RTOL, atol=ATOL):
+            return
     with np.errstate(invalid="ignore", over="ignore"):
         d = np.abs(a - b)
         rel = d / np.maximum(np.abs(a), np.finfo(float).tiny)
@@ -87,6 +111,20 @@ def _check(stored, value, path: str, out: list[str]) -> None:
     current = gen.encode(value)
     if current == stored:
         return
+    if not EXACT:
+        if path.endswith(".nit"):
+            return
+        if isinstance(stored, str) and isinstance(current, str) and stored[:2] == "s:":
+            if _rounded_numbers(stored) == _rounded_numbers(current):
+                return
+        if isinstance(stored, list) and isinstance(current, list) and len(stored) == len(current):
+            if all(
+                isinstance(x, str)
+                and isinstance(y, str)
+                and _rounded_numbers(x) == _rounded_numbers(y)
+                for x, y in zip(stored, current, strict=True)
+            ):
+                return
     if gen.is_floats(stored) and gen.is_floats(current):
         _compare_floats(stored, current, path, out)
         return
@@ -148,4 +186,4 @@ def test_fixture_covers_every_status_solve_reports():
 
 
 def test_fixture_file_is_small():
-    assert gen.FIXTURES.stat().st_size < 300_000
+    assert gen.FIXTURES.stat().st_size < 400_000

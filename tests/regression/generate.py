@@ -34,7 +34,9 @@ Not recorded: the fields that issue 7 adds (``target_error``, ``falls_to``); the
 compares only the fields stored here. Representation, not number: ``load_margin`` None
 (single target, today) is stored as NaN, 0-d arrays as scalars, statuses as ``str``.
 
-The committed file was generated from main at commit 69c3e15 (before issue 7 and 8); the
+The committed file was regenerated after issue 7 (its exact spring lengths and the simulator in
+the arm's own units change last bits: at most 4.4e-12 absolute in a flow that does not settle,
+otherwise rounding level, 1e-15 relative); the
 versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
 for the same machine and library versions.
 
