@@ -323,3 +323,14 @@ def test_control_law_breakdown_next_to_a_limit_is_a_status_not_an_error():
         assert sol.hessian_eigenvalues[i, 0] < -1e6
     one = solve(arm, T[0], F[0], q0=Q0, objective="sum-abs")
     assert one.status == sol.status[0]
+
+
+def test_computed_rest_lengths_beyond_the_input_range_are_solved_not_refused():
+    # L0 = 1e6 b is the end of the accepted range; the control law's L0 + Delta passes it. The
+    # range is for what a user types: the pipeline's own rest lengths go on to the stability
+    # check and the simulator, which confirms them.
+    arm = Manipulator.symmetric(1, a=1e6, L0=1e6)
+    sol = solve(arm, (1.9999999999999263, 3.8388879273025706e-07), (0.0, 1e6), objective="sum-abs")
+    assert np.max(sol.rest_lengths) > 1e6
+    assert sol.status == "ok", sol.message
+    assert sol.simulated.endpoint_error <= 1e-8

@@ -342,7 +342,9 @@ def solve(
         # whole-chain stability (the Hessian of the total potential, not the segments alone)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             try:
-                w = loads.hessian_eigenvalues(loads.potential_hessian(arm, q[ok], rest[ok], F[ok]))
+                # the rest lengths are computed, not input: no accepted-range check (L0 + Delta
+                # can pass 1e6 b for L0 = 1e6 b)
+                w = loads.hessian_eigenvalues(loads._hessian(arm, q[ok], rest[ok], F[ok]))
             except np.linalg.LinAlgError:
                 w = np.full((int(ok.sum()), n), np.nan)
         eig[ok] = w
