@@ -149,9 +149,11 @@ def check_magnitude(
     flat = np.flatnonzero(~np.asarray(ok).ravel())[0]
     shown = np.asarray(arr if norm_axis is None else mag).ravel()[flat]
     what = f"|{name}|" if norm_axis is not None else name
+    # a product of units is a divisor in parentheses: "|F| / (k b)", not "|F| / k b"
+    per = f"({scale_name})" if scale_name in ("k b", "k b^2") else scale_name
     zero = " (or exactly 0)" if allow_zero else ""
     raise invalid(
-        f"{what} = {float(shown)!r} is outside the accepted range: {what} / {scale_name} must "
+        f"{what} = {float(shown)!r} is outside the accepted range: {what} / {per} must "
         f"be within {lo:g} .. {hi:g}{zero}, i.e. {what} within {lo * scale!r} .. "
         f"{hi * scale!r} for {scale_name} = {float(scale)!r} (see docs/conventions.md, "
         f"accepted ranges)"
