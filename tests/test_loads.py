@@ -134,7 +134,7 @@ def test_control_inputs_single_and_status_order():
     assert single.status == "ok" and single.success is True and single.message == ""
     big = ld.control_inputs(arm, (0.1, -0.2, 0.3), (0.0, 50.0, 0.0))
     assert big.status == "nonpositive_rest_length" and big.success is False
-    assert "segment 2" in big.message
+    assert "segment 2" in big.message and big.summary == big.message
 
     # a segment whose dM/dDelta vanishes inside its limits: equal triangles with a/b = 0.3 and
     # k1/k2 = -sin(theta2/2)/sin(theta1/2) at q = 1.5 (dM/dDelta = c (k1 sin th1/2 + k2 sin th2/2))
@@ -149,7 +149,7 @@ def test_control_inputs_single_and_status_order():
     assert list(res.status) == ["singular_control", "nonpositive_rest_length"]
     assert list(res.segment_status[0]) == ["nonpositive_rest_length", "singular_control"]
     assert np.isnan(res.delta[0, 1]) and np.isfinite(res.delta[0, 0])
-    assert "segment 2" in res.message
+    assert "segment 2" in res.summary
 
 
 def straight_hessian_by_hand(n, K0, P):
@@ -181,7 +181,7 @@ def test_straight_chain_buckles_at_hand_derived_load(n, lam_max):
         assert (w[0] > 0) == stable
     assert ld.load_margin(arm, q, (-0.5 * P_crit, 0.0)) == pytest.approx(2.0, abs=1e-12)
     # tension never buckles the straight chain, and the rest lengths never change (tau = 0)
-    assert ld.load_margin(arm, q, (0.5 * P_crit, 0.0)) is None
+    assert math.isnan(ld.load_margin(arm, q, (0.5 * P_crit, 0.0)))
 
 
 def test_straight_three_segment_chain_buckling():
@@ -221,9 +221,9 @@ def test_load_margin_agrees_with_brute_force_scan(seed):
         lam = 1.0 + dlam * np.arange(1, 20001)  # up to lambda = 21
         first = scan_margin(arm, q, F, lam)
         if first is None:
-            assert m is None or m > lam[-1]
+            assert math.isnan(m) or m > lam[-1]
         else:
-            assert m is not None
+            assert not math.isnan(m)
             assert first - dlam < m <= first + 1e-12
             # and at the margin itself something is exactly critical
             FF = m * F
@@ -234,7 +234,7 @@ def test_load_margin_agrees_with_brute_force_scan(seed):
 
 def test_load_margin_special_cases_and_batch():
     q = np.array([0.3, -0.2, 0.4])
-    assert ld.load_margin(PAPER, q, (0.0, 0.0)) is None
+    assert math.isnan(ld.load_margin(PAPER, q, (0.0, 0.0)))
     # the given load already makes a rest length negative: no margin left
     assert ld.load_margin(PAPER, q, (0.0, 30.0)) == 1.0
     # straight chain beyond its buckling load: unstable at lambda = 1
@@ -248,7 +248,7 @@ def test_load_margin_special_cases_and_batch():
     assert np.isnan(batch[3])
     for i in range(30):
         one = ld.load_margin(PAPER, Q[i], F[i])
-        if one is None:
+        if math.isnan(one):
             assert np.isnan(batch[i])
         else:
             assert batch[i] == pytest.approx(one, rel=1e-13)
@@ -287,7 +287,7 @@ def test_hessian_is_affine_in_the_load_factor_and_margin_is_a_pencil_eigenvalue(
         R1 = _hessian_at(PAPER, q, F, 1.0)[1]
         assert np.allclose(R25, R0 + 2.5 * (R1 - R0), atol=1e-12)
         m = ld.load_margin(PAPER, q, F)
-        if m is None or m == 1.0:
+        if math.isnan(m) or m == 1.0:
             continue
         # det(H0 + lam H1) = 0  <=>  H0 v = lam (-H1) v: the general (QZ) pencil solver
         lam = scipy.linalg.eig(H0, -H1, right=False)
@@ -350,7 +350,8 @@ def test_forces_out_of_range_raise_invalid_parameters(name, fn, force):
 def test_forces_at_the_ends_of_the_range_are_accepted(name, fn, force):
     # no RuntimeWarning (the suite makes them errors), finite results
     out = fn(force)
-    assert out is None or np.all(np.isfinite(out))
+    # load_margin's NaN is "never" (a zero force, or one that never fails)
+    assert (name == "load_margin" and math.isnan(out)) or np.all(np.isfinite(out))
 
 
 def test_force_range_is_relative_to_the_arm_scales():

@@ -156,7 +156,7 @@ def test_single_result_fields():
     a, b, L0 = 1.1, 1.0, 0.7
     eq4 = (L0 * b * np.sin(q / 2) - (b * b - a * a) * np.sin(q)) / (a * np.cos(q / 2))
     assert np.allclose(free.delta, eq4, atol=1e-14)
-    assert free.load_margin is None and free.simulated is None
+    assert math.isnan(free.load_margin) and free.simulated is None
 
 
 def test_linearized_step_is_confirmed_where_it_lands():
@@ -299,7 +299,8 @@ def test_batch_equals_one_by_one():
         for name in ("q", "tau", "delta", "rest_lengths", "endpoint", "hessian_eigenvalues"):
             assert _same(getattr(one, name), getattr(batch, name)[i]), name
         assert one.stable == batch.stable[i]
-        assert _same(np.nan if one.load_margin is None else one.load_margin, batch.load_margin[i])
+        assert _same(one.load_margin, batch.load_margin[i])
+        assert one.message == batch.message[i]
         if one.simulated is None:
             assert np.isnan(batch.simulated.endpoint_error[i])
         else:
@@ -349,4 +350,5 @@ def test_solve_path_skips_failed_waypoints_as_starting_points():
     assert list(res.status) == ["ok", "unreachable", "ok"]
     assert res.failures == {"unreachable": 1} and res.n_solved == 2
     assert np.array_equal(res.q0[2], res.q[0])  # not from the failed waypoint
-    assert np.isnan(res.endpoint_error[1]) and "unreachable" in res.message
+    assert np.isnan(res.endpoint_error[1]) and "unreachable" in res.summary
+    assert "unreachable" in res.message[1] and res.message[0] == res.message[2] == ""

@@ -478,7 +478,7 @@ def test_q0_beyond_limits_fails_every_target():
             res = rd.ik(ARM, [[4.0, 2.0], [7.0, 0.0]], q0, name)
             assert list(res.status) == ["joint_limits", "joint_limits"]
             assert np.all(np.isnan(res.q))
-            assert "q0" in res.message
+            assert "q0" in res.summary and all("q0" in m for m in res.message)
 
 
 def test_singular_jacobian():

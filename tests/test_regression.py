@@ -103,10 +103,12 @@ def _check(stored, value, path: str, out: list[str]) -> None:
             out.append(f"{path}: was a {stored[0]}, now {_short(value)}")
             return
         for name, s in zip(SCHEMAS[stored[0]], stored[1:], strict=True):
-            if not hasattr(value, name):
+            try:
+                current = gen.field(value, name)
+            except AttributeError:
                 out.append(f"{path}.{name}: field missing")
                 continue
-            _check(s, gen.normalise(name, getattr(value, name)), f"{path}.{name}", out)
+            _check(s, current, f"{path}.{name}", out)
         return
     current = gen.encode(value)
     if current == stored:

@@ -253,7 +253,8 @@ def test_control_law_loaded_straight_pose_needs_nonzero_delta():
     # the paper: under load the symmetric configuration q = 0 needs Delta = -M_ext / (2 k a)
     res = sg.control_law(PAPER, 0.0, 0.22)
     assert float(res.delta) == pytest.approx(-0.22 / (2 * 1.0 * 1.1))
-    assert res.delta.shape == ()
+    # a scalar request gives Python scalars (docs/results.md)
+    assert isinstance(res.delta, float) and isinstance(res.success, bool)
 
 
 def test_control_law_statuses():
@@ -262,7 +263,8 @@ def test_control_law_statuses():
     assert res.status.tolist() == ["ok", "joint_limits", "joint_limits", "nonpositive_rest_length"]
     assert res.success.tolist() == [True, False, False, False]
     assert np.isnan(res.delta[1]) and np.isnan(res.delta[2])
-    assert "joint limit" in res.message
+    assert "joint limit" in res.summary
+    assert "joint limit" in res.message[1] and res.message[0] == ""
     # the nonpositive rest length is reported with its values
     assert np.any(res.rest_lengths[3] <= 0)
     ok = sg.control_law(PAPER, 0.3)
@@ -382,10 +384,10 @@ def test_control_law_status_order_per_element():
     assert np.any(res.rest_lengths[1] <= 0) and res.stiffness[3] > 0
     assert res.success.tolist() == [False, False, False, True]
     assert np.all(np.isfinite(res.delta[1:])) and np.all(np.isfinite(res.sensitivity[1:]))
-    assert "joint limit" in res.message
+    assert "joint limit" in res.summary
     only = sg.control_law(seg, [0.0, 1.5])
     assert only.status.tolist() == ["unstable_configuration", "ok"]
-    assert "is unstable: stiffness K = -0.5" in only.message
+    assert "is unstable: stiffness K = -0.5" in only.summary
 
 
 def test_control_law_external_torque_range():

@@ -7,12 +7,12 @@ written down once in ``docs/conventions.md``.
 >>> import dualtriangle as dt
 >>> arm = dt.Manipulator.symmetric(n_segments=3, a=1.1, b=1.0, k=1.0, L0=0.7)
 >>> sol = dt.solve(arm, (5.0, 1.0), force=(0.0, -0.05), q0=(-0.1, 0.1, 0.1))
->>> sol.success, sol.status
+>>> sol.success, str(sol.status)
 (True, 'ok')
 """
 
 from . import kinematics, loads, pipeline, redundancy, segment, statics
-from .errors import STATUS_CODES, DualTriangleError
+from .errors import STATUS_CODES, DualTriangleError, Status
 from .kinematics import endpoint, jacobian, joint_positions, triangle_corners
 from .loads import joint_torques, load_margin, potential_hessian
 from .manipulator import Manipulator
@@ -45,6 +45,7 @@ __all__ = [
     "Segment",
     "SimulationResult",
     "SolveResult",
+    "Status",
     "circle_path",
     "control_law",
     "endpoint",

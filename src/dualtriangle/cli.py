@@ -555,19 +555,11 @@ def _segment(args, config):
     return cfg.resolve_segment(config, index=args.segment, a=args.a, b=args.b, k=args.k, L0=args.L0)
 
 
-def _status_of(result) -> tuple[str, str]:
-    status = result.status
-    if isinstance(status, np.ndarray):
-        status = status.item() if status.ndim == 0 else str(status.ravel()[0])
-    return str(status), str(getattr(result, "message", "") or "")
-
-
 def _failure(result, what: str) -> _Report | None:
-    """The error report of a failed single-target result, or None on success."""
-    status, message = _status_of(result)
-    if status == OK:
+    """The error report of a failed single-input result, or None on success."""
+    if result.status == OK:
         return None
-    return _error_report(status, message or f"{what} failed: {status}")
+    return _error_report(result.status, result.message or f"{what} failed: {result.status}")
 
 
 # --------------------------------------------------------------------------------------
@@ -594,20 +586,20 @@ def _eq2_note(seg) -> str:
 def _cmd_control_law(args) -> _Report:
     seg = _segment(args, _config(args))
     res = control_law(seg, args.q, args.m_ext)
-    status, message = _status_of(res)
+    status, message = res.status, res.message
     # the segment command judges the configuration it produces (K <= 0 there is
     # unstable_configuration, numbers kept); the other failures have no numbers to show
     if status not in (OK, "unstable_configuration"):
         return _error_report(status, message or f"control law failed: {status}")
     notes = [] if satisfies_monotonicity(seg) else [_eq2_note(seg)]
-    delta = float(res.delta)
+    delta = res.delta
     rest = [float(x) for x in res.rest_lengths]
-    K = float(res.stiffness)
-    S = float(res.sensitivity)
-    stable = bool(res.stable)
+    K = res.stiffness
+    S = res.sensitivity
+    stable = res.stable
     payload = {
-        "q": float(res.q),
-        "m_ext": float(res.m_ext),
+        "q": res.q,
+        "m_ext": res.m_ext,
         "delta": delta,
         "rest_lengths": rest,
         "stiffness": K,
@@ -793,7 +785,6 @@ def _cmd_ik(args) -> _Report:
 
 def _solution_payload(sol) -> dict:
     sim = sol.simulated
-    margin = sol.load_margin
     return {
         "status": "ok",
         "q": np.asarray(sol.q, dtype=float),
@@ -804,7 +795,7 @@ def _solution_payload(sol) -> dict:
         "target_error": float(sol.target_error),
         "stable": bool(sol.stable),
         "hessian_eigenvalues": np.asarray(sol.hessian_eigenvalues, dtype=float),
-        "load_margin": None if margin is None or not np.isfinite(margin) else float(margin),
+        "load_margin": sol.load_margin,
         "simulated": {
             "q": np.asarray(sim.q, dtype=float),
             "endpoint": np.asarray(sim.endpoint, dtype=float),
@@ -841,7 +832,7 @@ def _solution_text(p: dict, target, force, objective, b: float) -> str:
         "  load margin: "
         + (
             f"x{_fmt(margin)} (the force times this loses stability or a spring)"
-            if margin is not None
+            if math.isfinite(margin)
             else "none (zero force)"
             if not any(force)
             else "none (no load factor > 1 loses stability or a spring)"
@@ -896,7 +887,7 @@ def _cmd_simulate(args) -> _Report:
     q_start = cfg.resolve_q0(config, args.q_start, arm, flag="--q-start")
     force = cfg.resolve_force(config, args.force)
     res = simulate(arm, np.reshape(r, (n, 2)), force=force, q_start=q_start)
-    status, message = _status_of(res)
+    status, message = res.status, res.message
     # an equilibrium that is not a minimum keeps its numbers and where the chain falls from it
     if status not in (OK, "unstable_equilibrium"):
         return _error_report(status, message or f"simulation failed: {status}")
@@ -1292,7 +1283,7 @@ def _run_path(arm, targets, force, q0, objective, out: Path, progress) -> _PathR
     if res.n_failed:
         i = int(np.flatnonzero(~np.asarray(res.success, dtype=bool))[0])
         code = str(res.status[i])
-        detail = str(res.messages[i])
+        detail = str(res.message[i])
         x, y = (float(v) for v in res.targets[i])
         first = (
             code,

@@ -8,27 +8,50 @@ result object whose ``status`` is one of the codes below and whose ``success`` i
 from __future__ import annotations
 
 import math
+from enum import StrEnum
 
 import numpy as np
 
-#: Every failure code the package reports. Where several apply, checks run in the order
-#: input validation, eq. (2) for the parameters, q0 within the limits, reachability and
-#: limits, singular Jacobian, control (rest lengths), whole-chain stability, simulation.
-#: ``unstable_equilibrium`` is :func:`statics.simulate`'s own (the chain came to rest on an
-#: equilibrium that is not a minimum); ``interrupted`` (Ctrl-C) can come at any point.
-STATUS_CODES = (
-    "invalid_parameters",
-    "unstable_parameters",
-    "joint_limits",
-    "unreachable",
-    "singular_jacobian",
-    "singular_control",
-    "nonpositive_rest_length",
-    "unstable_configuration",
-    "simulation_mismatch",
-    "unstable_equilibrium",
-    "interrupted",
-)
+
+class Status(StrEnum):
+    """Status of a result: ``"ok"`` or one failure code (a ``str``: ``Status.OK == "ok"``).
+
+    Where several failures apply, checks run in the order input validation, eq. (2) for the
+    parameters, q0 within the limits, reachability and limits, singular Jacobian, control
+    (rest lengths), whole-chain stability, simulation. ``unstable_equilibrium`` is
+    :func:`statics.simulate`'s own (the chain came to rest on an equilibrium that is not a
+    minimum); ``interrupted`` (Ctrl-C) can come at any point.
+    """
+
+    OK = "ok"
+    INVALID_PARAMETERS = "invalid_parameters"
+    UNSTABLE_PARAMETERS = "unstable_parameters"
+    JOINT_LIMITS = "joint_limits"
+    UNREACHABLE = "unreachable"
+    SINGULAR_JACOBIAN = "singular_jacobian"
+    SINGULAR_CONTROL = "singular_control"
+    NONPOSITIVE_REST_LENGTH = "nonpositive_rest_length"
+    UNSTABLE_CONFIGURATION = "unstable_configuration"
+    SIMULATION_MISMATCH = "simulation_mismatch"
+    UNSTABLE_EQUILIBRIUM = "unstable_equilibrium"
+    INTERRUPTED = "interrupted"
+
+
+#: Every failure code the package reports (every :class:`Status` but ``ok``), in the order of
+#: the checks (see :class:`Status`).
+STATUS_CODES = tuple(s.value for s in Status if s is not Status.OK)
+
+OK = Status.OK
+
+
+def status_array(codes) -> np.ndarray:
+    """An object array of :class:`Status` of the shape of ``codes`` (str or Status entries)."""
+    arr = np.asarray(codes, dtype=object)
+    out = np.empty(arr.shape, dtype=object)
+    for i, c in enumerate(arr.ravel()):
+        out.reshape(-1)[i] = Status(c)
+    return out
+
 
 #: Accepted range of every dimensionless magnitude, ends included (docs/conventions.md,
 #: "Accepted ranges"): a/b, L0/b, every length / b, rest lengths / b, |target| / b,
@@ -39,16 +62,15 @@ MAGNITUDE_RANGE = (1e-6, 1e6)
 # the ends are included up to rounding of the ratio itself
 _RANGE_SLACK = 1e-12
 
-OK = "ok"
-
 
 class DualTriangleError(ValueError):
     """Invalid input: the message names the argument and the bad value.
 
     Parameters
     ----------
-    code : str
-        One of :data:`STATUS_CODES` (nearly always ``"invalid_parameters"``).
+    code : str or Status
+        One of :data:`STATUS_CODES`, nearly always ``"invalid_parameters"`` (stored as a
+        :class:`Status`).
     message : str
         Human-readable explanation naming the argument and the value.
     """
@@ -57,7 +79,7 @@ class DualTriangleError(ValueError):
         if code not in STATUS_CODES:
             raise ValueError(f"unknown status code {code!r}")
         super().__init__(message)
-        self.code = code
+        self.code = Status(code)
         self.message = message
 
 

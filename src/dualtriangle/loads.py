@@ -28,12 +28,21 @@ Conventions: batch axes first; configurations ``q`` have shape ``(..., n)``, for
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import kinematics, segment
-from .errors import MAGNITUDE_RANGE, OK, as_finite_array, check_magnitude, invalid
+from . import kinematics, messages, segment
+from .errors import (
+    MAGNITUDE_RANGE,
+    OK,
+    Status,
+    as_finite_array,
+    check_magnitude,
+    invalid,
+    status_array,
+)
 from .manipulator import Manipulator
 
 __all__ = [
@@ -258,17 +267,22 @@ class ControlInputs:
         ``(L0_i - Delta_i, L0_i + Delta_i)``.
     stiffness : ndarray, shape (..., n)
         Segment stiffness ``K_i`` with those rest lengths.
-    segment_status : ndarray of str, shape (..., n)
+    segment_status : ndarray of Status, shape (..., n)
         Status of each segment's control law: ``ok``, ``joint_limits``, ``singular_control`` or
         ``nonpositive_rest_length`` (never ``unstable_configuration``: a segment's own
         ``K_i <= 0`` does not fail the chain, whose stability is the Hessian's).
-    status : str or ndarray of str, shape (...)
-        Per configuration: ``"ok"``, else the first applicable of ``joint_limits``,
+    status : Status or ndarray of Status, shape (...)
+        Per configuration (a single configuration, q of shape (n,), gives scalars):
+        ``"ok"``, else the first applicable of ``joint_limits``,
         ``singular_control``, ``nonpositive_rest_length`` over its segments (the pipeline's
         order: every control input must exist before its rest lengths are judged).
     success : bool or ndarray of bool, shape (...)
-    message : str
-        Explanation of the first failure (naming the segment), empty on success.
+    message : str or ndarray of str, shape (...)
+        Per configuration: the explanation of its failure (naming the segment), ``""`` where
+        ok.
+    summary : str
+        The first failure over the batch in the order of the codes above (naming the
+        segment, and the configuration's index in a batch), ``""`` when every one is ok.
     """
 
     q: np.ndarray
@@ -277,9 +291,10 @@ class ControlInputs:
     rest_lengths: np.ndarray
     stiffness: np.ndarray
     segment_status: np.ndarray
-    status: object
-    success: object
-    message: str
+    status: Status | np.ndarray
+    success: bool | np.ndarray
+    message: str | np.ndarray
+    summary: str
 
 
 _CONTROL_ORDER = ("joint_limits", "singular_control", "nonpositive_rest_length")
@@ -317,13 +332,22 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
     delta = np.stack([c.delta for c in laws], axis=-1)
     rest = np.stack([c.rest_lengths for c in laws], axis=-2)
     K = np.stack([c.stiffness for c in laws], axis=-1)
-    seg_status = np.stack([c.status for c in laws], axis=-1)
+    seg_status = status_array(np.stack([c.status for c in laws], axis=-1))
     batch = q.shape[:-1]
     status = np.full(batch, OK, dtype=object)
-    message = ""
     # fill in reverse priority so the first applicable code wins
     for code in reversed(_CONTROL_ORDER):
         status[np.any(seg_status == code, axis=-1)] = code
+    # per configuration: its first failing segment in the order of the codes
+    message = np.full(batch, "", dtype=object)
+    flat_st = seg_status.reshape(-1, arm.n)
+    for j in np.flatnonzero(status.ravel() != OK):
+        code = status.ravel()[j]
+        i = int(np.flatnonzero(flat_st[j] == code)[0])
+        message.reshape(-1)[j] = (
+            f"segment {i + 1}: {_segment_message(arm, i, code, q, tau, rest, j)}"
+        )
+    summary = ""
     for code in _CONTROL_ORDER:
         hit = seg_status == code
         if np.any(hit):
@@ -331,11 +355,13 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
             j = int(np.flatnonzero(flat.any(axis=-1))[0])
             i = int(np.flatnonzero(flat[j])[0])
             where = "" if not batch else f" (configuration {np.unravel_index(j, batch)})"
-            message = f"segment {i + 1}{where}: {_segment_message(arm, i, code, q, tau, rest, j)}"
+            summary = f"segment {i + 1}{where}: {_segment_message(arm, i, code, q, tau, rest, j)}"
             break
     success = status == OK
     if not batch:
-        status, success = str(status[()]), bool(success[()])
+        status, success, message = Status(status[()]), bool(success[()]), str(message[()])
+    else:
+        status = status_array(status)
     return ControlInputs(
         q=q,
         tau=tau,
@@ -346,19 +372,18 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
         status=status,
         success=success,
         message=message,
+        summary=summary,
     )
 
 
 def _segment_message(arm, i, code, q, tau, rest, j):
     qi = float(q.reshape(-1, arm.n)[j, i])
     ti = float(tau.reshape(-1, arm.n)[j, i])
-    lim = float(arm.joint_limits[i])
     if code == "joint_limits":
-        return f"q = {qi!r} rad is at or beyond the joint limit {lim!r} rad"
+        return messages.joint_limit(qi, float(arm.joint_limits[i]))
     if code == "singular_control":
-        return f"dM/dDelta = 0 at q = {qi!r} rad: the angle cannot be held by Delta"
-    r = rest.reshape(-1, arm.n, 2)[j, i]
-    return f"rest lengths {r.tolist()} for q = {qi!r} rad, tau = {ti!r} are not all positive"
+        return messages.singular_control(qi)
+    return messages.nonpositive_rest_length(rest.reshape(-1, arm.n, 2)[j, i], qi, ti)
 
 
 # --------------------------------------------------------------------------------------
@@ -476,12 +501,12 @@ def load_margin(arm: Manipulator, q, force):
 
     Returns
     -------
-    margin : float or None, or ndarray of float
-        For a single configuration and force: a float > 1, ``None`` when neither failure
-        ever happens (always for a zero force), and ``1.0`` when the given load is itself not
-        acceptable (q at or beyond the joint limits, control singular, a rest length not
-        positive, or the chain unstable at lambda = 1: no margin is left). For a batch: a float
-        array with NaN meaning "never" (the single case's None). Generalized eigenvalues
+    margin : float or ndarray of float
+        For a single configuration and force a float, for a batch an array: > 1, NaN when
+        neither failure ever happens (always for a zero force), and ``1.0`` when the given
+        load is itself not acceptable (q at or beyond the joint limits, control singular, a
+        rest length not positive, or the chain unstable at lambda = 1: no margin is left).
+        Generalized eigenvalues
         below ``64 eps`` times the largest one in magnitude count as zero (margins above about
         ``1e13 / max|nu|``, i.e. rounding noise, are reported as never).
     """
@@ -489,5 +514,5 @@ def load_margin(arm: Manipulator, q, force):
     F = _force(arm, force)
     m = _margin_batch(arm, q, F)
     if m.ndim == 0:
-        return None if not np.isfinite(m) else float(m)
+        return float(m) if np.isfinite(m) else math.nan
     return np.where(np.isfinite(m), m, np.nan)

@@ -34,14 +34,20 @@ paper's method).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import loads, statics
-from .errors import OK, as_finite_array, check_positive_finite, invalid
+from . import loads, messages, statics
+from .errors import (
+    OK,
+    Status,
+    as_finite_array,
+    check_positive_finite,
+    invalid,
+    status_array,
+)
 from .manipulator import Manipulator
 from .redundancy import OBJECTIVES, IKResult, _check_norm, ik
 from .segment import monotonicity_threshold, satisfies_monotonicity, stiffness
@@ -89,10 +95,10 @@ class Simulated:
 class SolveResult:
     """Result of :func:`solve`; field names are the JSON keys of ``dualtriangle solve``.
 
-    A single target gives 1-D arrays / scalars, ``status`` a str and ``success`` a bool; a batch
-    of N targets gives arrays with a leading N axis, ``status`` an object array of str and
-    ``success`` a bool array. Numbers that a failed target does not have are NaN, and its
-    ``status`` says why.
+    A single target gives 1-D arrays / scalars (floats, ``status`` a :class:`Status`,
+    ``success`` and ``stable`` bools, ``message`` a str); a batch of N targets gives arrays with
+    a leading N axis (``status`` and ``message`` object arrays, ``success`` a bool array). Numbers
+    that a failed target does not have are NaN, and its ``status`` says why (docs/results.md).
 
     Attributes
     ----------
@@ -116,21 +122,24 @@ class SolveResult:
     hessian_eigenvalues : ndarray, shape (..., n)
         Its eigenvalues, ascending (NaN where not evaluated: before the rest lengths were
         found acceptable).
-    load_margin : float or None, or ndarray of float
+    load_margin : float or ndarray of float
         :func:`loads.load_margin` of the solution (computed once the configuration is stable):
         the first factor > 1 on the force at which stability is lost or a rest length reaches
-        zero. Single target: a float, or None for "never" (always for a zero force) and where
-        not evaluated. Batch: a float array, NaN meaning "never" or not evaluated (``status``
-        tells which: it is evaluated for ``ok`` and ``simulation_mismatch``).
+        zero; NaN meaning "never" (always for a zero force) or not evaluated (``status`` tells
+        which: it is evaluated for ``ok`` and ``simulation_mismatch``). JSON: null.
     simulated : Simulated or None
         The simulation check; None when ``simulate=False`` and, for a single target, when an
         earlier check failed.
     objective : str
         The redundancy-resolution objective.
     success : bool or ndarray of bool
-    status : str or ndarray of str
-    message : str
-        Explanation of the (first) failure, empty on success.
+    status : Status or ndarray of Status
+    message : str or ndarray of str
+        Per target: the explanation of its failure, ``""`` where ok.
+    summary : str
+        Single target: its message. Batch: ``""`` when every target succeeded, else
+        ``"target i [x, y]: code: explanation"`` of the first failure, followed by
+        ``" (k of N targets failed)"`` when more than one failed.
     target : ndarray, shape (..., 2)
     force : ndarray, shape (..., 2)
     q0 : ndarray, shape (n,)
@@ -145,12 +154,13 @@ class SolveResult:
     target_error: object
     stable: object
     hessian_eigenvalues: np.ndarray
-    load_margin: object
+    load_margin: float | np.ndarray
     simulated: Simulated | None
     objective: str
-    success: object
-    status: object
-    message: str
+    success: bool | np.ndarray
+    status: Status | np.ndarray
+    message: str | np.ndarray
+    summary: str
     target: np.ndarray
     force: np.ndarray
     q0: np.ndarray
@@ -270,8 +280,9 @@ def solve(
     sim_p = np.full((N, 2), np.nan)
     sim_err = np.full(N, np.nan)
     status = np.full(N, OK, dtype=object)
-    messages = np.full(N, "", dtype=object)
+    message = np.full(N, "", dtype=object)
     ran_sim = np.zeros(N, dtype=bool)
+    ik_first = (-1, "")
 
     def fail(mask, code, msg):
         """Record ``code`` for the still-ok targets in mask (the first failure wins)."""
@@ -279,9 +290,9 @@ def solve(
         status[mask] = code
         if callable(msg):
             for i in np.flatnonzero(mask):
-                messages[i] = msg(i)
+                message[i] = msg(i)
         else:
-            messages[mask] = msg
+            message[mask] = msg
         return status == OK
 
     # eq. (2): parameters that make a segment two-mode at q = 0 are refused outright
@@ -295,8 +306,7 @@ def solve(
         fail(
             np.ones(N, dtype=bool),
             "joint_limits",
-            f"q0[{i}] = {float(q0[i])!r} rad is at or beyond the joint limit "
-            f"{float(arm.joint_limits[i])!r} rad",
+            messages.start_beyond_joint_limit(f"q0[{i}]", q0[i], arm.joint_limits[i]),
         )
 
     ok = status == OK
@@ -309,11 +319,14 @@ def solve(
         p[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
         ik_status = np.asarray(res.status, dtype=object).reshape(-1)
         ik_bad = ik_status != OK
+        ik_message = np.asarray(res.message, dtype=object).reshape(-1)
         for k, j in enumerate(np.flatnonzero(ik_bad)):
             i = idx[j]
-            status[i] = str(ik_status[j])
-            # ik explains its first failure; the others get their code
-            messages[i] = str(res.message) if k == 0 else f"{status[i]} (redundancy.ik)"
+            status[i] = ik_status[j]
+            message[i] = str(ik_message[j])
+            if k == 0:
+                # the batch summary quotes ik's own summary of its first failure
+                ik_first = (int(i), str(res.summary))
         ok = status == OK
 
     if np.any(ok):
@@ -331,7 +344,7 @@ def solve(
         for j in np.flatnonzero(ci_status != OK):
             i = idx[j]
             status[i] = str(ci_status[j])
-            messages[i] = _control_message(arm, ci.segment_status[j], qo[j], tau[i], rest[i])
+            message[i] = _control_message(arm, ci.segment_status[j], qo[j], tau[i], rest[i])
         ok = status == OK
         finite = np.all(np.isfinite(tau), axis=1) & np.all(np.isfinite(rest), axis=(1, 2))
         ok = fail(
@@ -391,7 +404,7 @@ def solve(
                     sim = statics._simulate(arm, rest[i], F[i], q0)
             except np.linalg.LinAlgError as e:
                 status[i] = "simulation_mismatch"
-                messages[i] = f"the simulator released from q0 failed ({e}): solution not confirmed"
+                message[i] = f"the simulator released from q0 failed ({e}): solution not confirmed"
                 continue
             ran_sim[i] = True
             sim_q[i] = sim.q
@@ -399,12 +412,12 @@ def solve(
             sim_err[i] = float(np.hypot(*(sim.endpoint - ref[i])))
             if not sim.success:
                 status[i] = "simulation_mismatch"
-                messages[i] = (
+                message[i] = (
                     f"the simulator released from q0 did not confirm the solution: {sim.message}"
                 )
             elif not sim_err[i] <= SIMULATION_TOLERANCE * b:
                 status[i] = "simulation_mismatch"
-                messages[i] = (
+                message[i] = (
                     f"released from q0 = {q0.tolist()!r} the chain settles at "
                     f"q = {sim.q.tolist()!r}, "
                     f"end-point {sim.endpoint.tolist()!r}, {float(sim_err[i])!r} "
@@ -417,6 +430,7 @@ def solve(
     # where q puts the end-point vs the target (NaN without q): the target for the exact
     # objectives, for ``linearized`` how far eq. (16)'s first-order step lands from it
     terr = np.hypot(p[:, 0] - T[:, 0], p[:, 1] - T[:, 1])
+    status = status_array(status)
     success = status == OK
     first = np.flatnonzero(~success)
     if single:
@@ -434,22 +448,24 @@ def solve(
             target_error=float(terr[0]),
             stable=bool(stable[0]),
             hessian_eigenvalues=eig[0],
-            load_margin=None if not math.isfinite(mg) else float(mg),
+            load_margin=float(mg),
             simulated=sim_obj,
             objective=objective,
             success=bool(success[i]),
-            status=str(status[i]),
-            message=str(messages[i]),
+            status=status[i],
+            message=str(message[i]),
+            summary=str(message[i]),
             target=T[0],
             force=F[0],
             q0=q0,
         )
-    message = ""
+    summary = ""
     if first.size:
         i = int(first[0])
-        message = f"target {i} {T[i].tolist()!r}: {status[i]}: {messages[i]}"
+        detail = ik_first[1] if ik_first[0] == i else message[i]
+        summary = f"target {i} {T[i].tolist()!r}: {status[i]}: {detail}"
         if first.size > 1:
-            message += f" ({first.size} of {N} targets failed)"
+            summary += f" ({first.size} of {N} targets failed)"
     return SolveResult(
         q=q,
         tau=tau,
@@ -465,6 +481,7 @@ def solve(
         success=success,
         status=status,
         message=message,
+        summary=summary,
         target=T,
         force=F,
         q0=q0,
@@ -505,16 +522,12 @@ def _control_message(arm, seg_status, q, tau, rest):
         if hit.size:
             i = int(hit[0])
             if code == "joint_limits":
-                return f"segment {i + 1}: q = {float(q[i])!r} rad is at or beyond its joint limit"
-            if code == "singular_control":
-                return (
-                    f"segment {i + 1}: dM/dDelta = 0 at q = {float(q[i])!r} rad, "
-                    "Delta cannot hold the angle"
-                )
-            return (
-                f"segment {i + 1}: rest lengths {rest[i].tolist()!r} (q = {float(q[i])!r} rad, "
-                f"tau = {float(tau[i])!r}) are not all positive"
-            )
+                text = messages.joint_limit(q[i], arm.joint_limits[i])
+            elif code == "singular_control":
+                text = messages.singular_control(q[i])
+            else:
+                text = messages.nonpositive_rest_length(rest[i], q[i], tau[i])
+            return f"segment {i + 1}: {text}"
     return ""
 
 
@@ -588,21 +601,25 @@ class PathResult:
     stable : ndarray of bool, shape (N,)
     hessian_eigenvalues : ndarray, shape (N, n)
     load_margin : ndarray, shape (N,)
-        NaN meaning "never" or not evaluated (as in a batch :class:`SolveResult`).
+        NaN meaning "never" or not evaluated (as in :class:`SolveResult`).
     simulated_q : ndarray, shape (N, n)
     endpoint_error : ndarray, shape (N,)
         Simulated end-point error; NaN where not simulated.
-    status : ndarray of str, shape (N,)
+    status : ndarray of Status, shape (N,)
     success : ndarray of bool, shape (N,)
-    messages : ndarray of str, shape (N,)
+    message : ndarray of str, shape (N,)
+        Per waypoint: the explanation of its failure (its :attr:`SolveResult.message`), ``""``
+        where ok.
     objective : str
     n_solved, n_failed : int
     failures : dict
         Failure count by status code.
-    max_endpoint_error : float or None
-        Largest simulated end-point error over the solved waypoints.
-    message : str
-        The first failure, empty when every waypoint is solved.
+    max_endpoint_error : float
+        Largest simulated end-point error over the solved waypoints; NaN when none was
+        simulated (JSON: null).
+    summary : str
+        The first failure, ``"waypoint i [x, y]: code: explanation"``, empty when every
+        waypoint is solved.
     """
 
     targets: np.ndarray
@@ -620,13 +637,13 @@ class PathResult:
     endpoint_error: np.ndarray
     status: np.ndarray
     success: np.ndarray
-    messages: np.ndarray
+    message: np.ndarray
     objective: str
     n_solved: int
     n_failed: int
     failures: dict
-    max_endpoint_error: float | None
-    message: str
+    max_endpoint_error: float
+    summary: str
 
     @property
     def all_success(self) -> bool:
@@ -737,17 +754,17 @@ def solve_path(
     err = np.array(
         [r.simulated.endpoint_error if r.simulated is not None else np.nan for r in rows]
     )
-    status = np.array([r.status for r in rows], dtype=object)
+    status = status_array([r.status for r in rows])
     success = status == OK
     failures: dict[str, int] = {}
     for s in status[~success]:
         failures[str(s)] = failures.get(str(s), 0) + 1
     ok_err = err[success & np.isfinite(err)]
     first = np.flatnonzero(~success)
-    message = ""
+    summary = ""
     if first.size:
         i = int(first[0])
-        message = f"waypoint {i} {t[i].tolist()!r}: {status[i]}: {rows[i].message}"
+        summary = f"waypoint {i} {t[i].tolist()!r}: {status[i]}: {rows[i].message}"
     return PathResult(
         targets=t,
         q0=starts,
@@ -759,16 +776,16 @@ def solve_path(
         target_error=np.array([r.target_error for r in rows], dtype=float).reshape(N),
         stable=np.array([r.stable for r in rows], dtype=bool),
         hessian_eigenvalues=stack("hessian_eigenvalues", (N, n)),
-        load_margin=np.array([np.nan if r.load_margin is None else r.load_margin for r in rows]),
+        load_margin=np.array([r.load_margin for r in rows], dtype=float).reshape(N),
         simulated_q=sim_q.reshape(N, n),
         endpoint_error=err.reshape(N),
         status=status,
         success=success,
-        messages=np.array([r.message for r in rows], dtype=object),
+        message=np.array([r.message for r in rows], dtype=object).reshape(N),
         objective=objective,
         n_solved=int(success.sum()),
         n_failed=int((~success).sum()),
         failures=failures,
-        max_endpoint_error=float(ok_err.max()) if ok_err.size else None,
-        message=message,
+        max_endpoint_error=float(ok_err.max()) if ok_err.size else np.nan,
+        summary=summary,
     )

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import OK, as_finite_array, check_magnitude, invalid
+from .errors import OK, Status, as_finite_array, check_magnitude, invalid, status_array
 from .kinematics import _wrap, endpoint, jacobian
 from .manipulator import Manipulator
 
@@ -69,9 +69,10 @@ _TWO_PI = 2.0 * math.pi
 class IKResult:
     """Result of :func:`ik`.
 
-    For a single target (shape (2,)) the fields are scalars / 1-D arrays (``status`` a str,
-    ``success`` a bool, ``objective_value`` a float, ``branch`` an int); for a batch (N, 2)
-    they carry a leading N axis (``status`` an object array of str).
+    For a single target (shape (2,)) the fields are scalars / 1-D arrays (``status`` a
+    :class:`Status`, ``success`` a bool, ``message`` a str, ``objective_value`` a float,
+    ``branch`` an int); for a batch (..., 2) they carry the batch axes (``status`` and
+    ``message`` object arrays). See docs/results.md.
 
     Attributes
     ----------
@@ -94,10 +95,12 @@ class IKResult:
         (JSON: null).
     success : ndarray of bool or bool
         ``status == "ok"``.
-    status : ndarray of str or str
+    status : ndarray of Status or Status
         ``"ok"``, ``"unreachable"``, ``"joint_limits"`` or ``"singular_jacobian"``.
-    message : str
-        Explanation of the first failure; ``""`` when every target succeeded.
+    message : ndarray of str or str
+        Per target: the explanation of its failure, ``""`` where ok.
+    summary : str
+        The first failure (naming its index in a batch); ``""`` when every target succeeded.
     target : ndarray, shape (..., 2)
     q0 : ndarray, shape (n,)
     """
@@ -109,8 +112,9 @@ class IKResult:
     target_error: np.ndarray | float
     branch: np.ndarray
     success: np.ndarray | bool
-    status: np.ndarray | str
-    message: str
+    status: np.ndarray | Status
+    message: np.ndarray | str
+    summary: str
     target: np.ndarray
     q0: np.ndarray
 
@@ -1183,12 +1187,14 @@ def ik(
     q = np.full((N, n), np.nan)
     f = np.full(N, np.nan)
     status = np.full(N, OK, dtype=object)
-    message = ""
+    message = np.full(N, "", dtype=object)
+    summary = ""
     limits = arm.joint_limits
 
     if not bool(arm.within_limits(q0)):
         status[:] = "joint_limits"
-        message = f"q0 = {_fmt(q0)} is at or beyond the joint limits |q_i| < {_fmt(limits)}"
+        message[:] = f"q0 = {_fmt(q0)} is at or beyond the joint limits |q_i| < {_fmt(limits)}"
+        summary = str(message[0])
     else:
         rmin, rmax = workspace_radii(arm)
         r = np.hypot(T[:, 0] - arm.base_offset, T[:, 1])
@@ -1219,31 +1225,35 @@ def ik(
             q[idx] = qq
             f[idx] = ff
             status[idx[~found]] = "joint_limits"
-        bad = np.flatnonzero(status != OK)
-        if len(bad):
-            i = int(bad[0])
-            where = f"target {_fmt(T[i])}" + (f" (index {i})" if not single else "")
+
+        def explain(i: int, where: str) -> str:
             st = status[i]
             if st == "unreachable":
-                message = (
+                return (
                     f"{where} is unreachable: its distance {r[i]:.17g} from joint 1 lies outside "
                     f"the workspace annulus [{rmin:.17g}, {rmax:.17g}]"
                 )
-            elif st == "singular_jacobian":
-                message = (
+            if st == "singular_jacobian":
+                return (
                     f"eq. (16) cannot be evaluated at q0 = {_fmt(q0)}: cond(J J^T) = {cond:.3g} "
                     f"> {COND_MAX:g} ({where})"
                 )
-            elif objective == "linearized":
-                message = (
+            if objective == "linearized":
+                return (
                     f"{where}: the linearized step from q0 = {_fmt(q0)} lands at q = {_fmt(q[i])}, "
                     f"at or beyond the joint limits |q_i| < {_fmt(limits)}"
                 )
-            else:
-                message = (
-                    f"{where} is reachable only with some |q_i| at or beyond the joint limits "
-                    f"{_fmt(limits)}"
-                )
+            return (
+                f"{where} is reachable only with some |q_i| at or beyond the joint limits "
+                f"{_fmt(limits)}"
+            )
+
+        bad = np.flatnonzero(status != OK)
+        for i in bad:
+            message[i] = explain(int(i), f"target {_fmt(T[i])}")
+        if len(bad):
+            i = int(bad[0])
+            summary = explain(i, f"target {_fmt(T[i])}" + (f" (index {i})" if not single else ""))
 
     failed = status != OK
     keep_q = ~failed | (
@@ -1268,8 +1278,9 @@ def ik(
             target_error=float(terr[0]),
             branch=int(branch[0]),
             success=bool(success[0]),
-            status=str(status[0]),
-            message=message,
+            status=Status(status[0]),
+            message=str(message[0]),
+            summary=summary,
             target=T[0],
             q0=q0,
         )
@@ -1281,8 +1292,9 @@ def ik(
         target_error=terr.reshape(batch_shape),
         branch=branch.reshape(batch_shape),
         success=success.reshape(batch_shape),
-        status=status.reshape(batch_shape),
-        message=message,
+        status=status_array(status).reshape(batch_shape),
+        message=message.reshape(batch_shape),
+        summary=summary,
         target=T.reshape((*batch_shape, 2)),
         q0=q0,
     )

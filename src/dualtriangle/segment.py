@@ -29,7 +29,16 @@ from fractions import Fraction
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import OK, as_finite_array, check_magnitude, check_positive_finite, invalid
+from . import messages
+from .errors import (
+    OK,
+    Status,
+    as_finite_array,
+    check_magnitude,
+    check_positive_finite,
+    invalid,
+    status_array,
+)
 
 __all__ = [
     "ControlLawResult",
@@ -501,7 +510,7 @@ class EquilibriaResult:
     m_ext : float
         External torque of the request.
     success, status, message
-        Always True / ``"ok"`` / ``""``: an empty list is a valid answer (invalid input
+        Always True / ``Status.OK`` / ``""``: an empty list is a valid answer (invalid input
         raises instead).
     """
 
@@ -509,7 +518,7 @@ class EquilibriaResult:
     rest_lengths: tuple[float, float]
     m_ext: float
     success: bool = True
-    status: str = OK
+    status: Status = OK
     message: str = ""
 
     @property
@@ -834,23 +843,26 @@ def _merge_degenerate(roots: list[float], f, near_zero) -> list[tuple[float, boo
 class ControlLawResult:
     """Control input for a desired angle and external torque (eq. 4-5).
 
-    Arrays have the broadcast shape of ``q`` and ``m_ext`` (0-d arrays for scalar input).
+    A scalar request (``q`` and ``m_ext`` scalars) gives Python scalars (floats, ``stable`` and
+    ``success`` bools, ``status`` a :class:`Status`, ``message`` a str) and ``rest_lengths`` of
+    shape (2,); otherwise every field has the broadcast shape of ``q`` and ``m_ext``
+    (``status`` and ``message`` object arrays). See docs/results.md.
 
     Attributes
     ----------
-    q, m_ext : ndarray
+    q, m_ext : float or ndarray
         The request.
-    delta : ndarray
+    delta : float or ndarray
         Control input Delta; NaN where status is ``joint_limits`` or ``singular_control``.
     rest_lengths : ndarray, shape (..., 2)
         ``(L0 - Delta, L0 + Delta)``.
-    stiffness : ndarray
+    stiffness : float or ndarray
         ``K = -dM/dq`` of the configuration reached with this Delta.
-    sensitivity : ndarray
+    sensitivity : float or ndarray
         ``dDelta/dq`` of the control law at fixed M_ext; equals ``K / (dM/dDelta)``.
-    stable : ndarray of bool
+    stable : bool or ndarray of bool
         ``K > 0``.
-    status : ndarray of str
+    status : Status or ndarray of Status
         Per element the first that applies of ``"joint_limits"`` (``|q| >= q_lim``),
         ``"singular_control"`` (``dM/dDelta = 0``), ``"nonpositive_rest_length"`` and
         ``"unstable_configuration"`` (the configuration produced has ``K <= 0``: the segment
@@ -859,22 +871,26 @@ class ControlLawResult:
         (delta, rest_lengths, stiffness and sensitivity are finite). Eq. (2) for the
         parameters is not judged here (a bent configuration can be stable where the straight
         one is not).
-    success : ndarray of bool
+    success : bool or ndarray of bool
         ``status == "ok"``.
-    message : str
-        Explanation of the first failure (in the order above), empty on success.
+    message : str or ndarray of str
+        Per element: the explanation of its failure, ``""`` where ok.
+    summary : str
+        The first failure in the order of the codes above (its message), ``""`` when every
+        element is ok; for a scalar request the message itself.
     """
 
-    q: np.ndarray
-    m_ext: np.ndarray
-    delta: np.ndarray
+    q: float | np.ndarray
+    m_ext: float | np.ndarray
+    delta: float | np.ndarray
     rest_lengths: np.ndarray
-    stiffness: np.ndarray
-    sensitivity: np.ndarray
-    stable: np.ndarray
-    status: np.ndarray
-    success: np.ndarray
-    message: str
+    stiffness: float | np.ndarray
+    sensitivity: float | np.ndarray
+    stable: bool | np.ndarray
+    status: Status | np.ndarray
+    success: bool | np.ndarray
+    message: str | np.ndarray
+    summary: str
 
 
 def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
@@ -943,28 +959,53 @@ def _control_law(seg: Segment, q, m_ext, *, judge_stability: bool = True) -> Con
     sens = np.where(bad, np.nan, sens)
 
     status = np.full(q.shape, OK, dtype=object)
-    status[unstable] = "unstable_configuration"
-    status[nonpos] = "nonpositive_rest_length"
-    status[singular] = "singular_control"
-    status[beyond] = "joint_limits"
-    message = ""
-    if np.any(beyond):
-        x = q[beyond].flat[0]
-        message = f"q = {float(x)!r} rad is at or beyond the joint limit |q| < {qlim!r} rad"
-    elif np.any(singular):
-        x = q[singular].flat[0]
-        message = f"dM/dDelta = 0 at q = {float(x)!r} rad: the angle cannot be controlled by Delta"
-    elif np.any(nonpos):
-        i = np.flatnonzero(nonpos.ravel())[0]
-        message = (
-            f"rest lengths {rest.reshape(-1, 2)[i].tolist()} for q = {float(q.ravel()[i])!r} rad, "
-            f"m_ext = {float(m_ext.ravel()[i])!r} are not all positive"
-        )
-    elif np.any(unstable):
-        i = np.flatnonzero(unstable.ravel())[0]
-        message = (
-            f"q = {float(q.ravel()[i])!r} rad under M_ext = {float(m_ext.ravel()[i])!r} is "
-            f"unstable: stiffness K = {float(K.ravel()[i])!r} <= 0"
+    status[unstable] = Status.UNSTABLE_CONFIGURATION
+    status[nonpos] = Status.NONPOSITIVE_REST_LENGTH
+    status[singular] = Status.SINGULAR_CONTROL
+    status[beyond] = Status.JOINT_LIMITS
+    message = np.full(q.shape, "", dtype=object)
+    flat_q, flat_m, flat_r, flat_K = q.ravel(), m_ext.ravel(), rest.reshape(-1, 2), K.ravel()
+    for i in np.flatnonzero(status.ravel() != OK):
+        code = status.ravel()[i]
+        if code == Status.JOINT_LIMITS:
+            text = messages.joint_limit(flat_q[i], qlim)
+        elif code == Status.SINGULAR_CONTROL:
+            text = messages.singular_control(flat_q[i])
+        elif code == Status.NONPOSITIVE_REST_LENGTH:
+            text = messages.nonpositive_rest_length(flat_r[i], flat_q[i], flat_m[i], "m_ext")
+        else:
+            text = (
+                f"q = {float(flat_q[i])!r} rad under M_ext = {float(flat_m[i])!r} is "
+                f"unstable: stiffness K = {float(flat_K[i])!r} <= 0"
+            )
+        message.reshape(-1)[i] = text
+    # the summary: the first failure in the order of the codes (not of the elements)
+    summary = ""
+    for code in (
+        Status.JOINT_LIMITS,
+        Status.SINGULAR_CONTROL,
+        Status.NONPOSITIVE_REST_LENGTH,
+        Status.UNSTABLE_CONFIGURATION,
+    ):
+        hit = np.flatnonzero(status.ravel() == code)
+        if hit.size:
+            summary = str(message.ravel()[hit[0]])
+            break
+    success = status == OK
+    stable = K > 0.0
+    if q.ndim == 0:
+        return ControlLawResult(
+            q=float(q),
+            m_ext=float(m_ext),
+            delta=float(delta),
+            rest_lengths=rest,
+            stiffness=float(K),
+            sensitivity=float(sens),
+            stable=bool(stable),
+            status=Status(status[()]),
+            success=bool(success),
+            message=str(message[()]),
+            summary=summary,
         )
     return ControlLawResult(
         q=q,
@@ -973,8 +1014,9 @@ def _control_law(seg: Segment, q, m_ext, *, judge_stability: bool = True) -> Con
         rest_lengths=rest,
         stiffness=K,
         sensitivity=sens,
-        stable=np.asarray(K > 0.0),
-        status=status,
-        success=np.asarray(status == OK),
+        stable=np.asarray(stable),
+        status=status_array(status),
+        success=np.asarray(success),
         message=message,
+        summary=summary,
     )

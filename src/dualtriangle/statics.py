@@ -41,7 +41,7 @@ from scipy.integrate import BDF, LSODA
 from scipy.optimize import brentq
 
 from . import kinematics
-from .errors import OK, as_finite_array, check_magnitude, check_positive_finite, invalid
+from .errors import OK, Status, as_finite_array, check_magnitude, check_positive_finite, invalid
 from .manipulator import Manipulator
 
 __all__ = ["SimulationResult", "simulate"]
@@ -89,7 +89,7 @@ class SimulationResult:
         Integrator steps of the flow plus Newton iterations of the polish.
     success : bool
         True when an equilibrium was reached (stable or not).
-    status : str
+    status : Status
         ``"ok"``; ``"joint_limits"`` when the start is at or beyond a limit or the chain
         comes to rest against a joint stop (q is then at the stop); ``"simulation_mismatch"``
         when the flow did not settle within its time limit (a degenerate equilibrium, where
@@ -109,7 +109,7 @@ class SimulationResult:
     gradient_norm: float
     nit: int
     success: bool
-    status: str
+    status: Status
     message: str
     falls_to: tuple[SimulationResult, ...] = field(default=())
 
@@ -292,7 +292,7 @@ def _result(arm, pot, end, falls_to=()):
         gradient_norm=float(np.linalg.norm(g)) * unit,
         nit=int(end.nit),
         success=end.status == OK,
-        status=end.status,
+        status=Status(end.status),
         message=end.message,
         falls_to=tuple(falls_to),
     )

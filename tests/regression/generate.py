@@ -133,6 +133,27 @@ def normalise(name: str, value):
     return value
 
 
+def field(result, name: str):
+    """The field ``name`` of a result in the representation the fixture was recorded in.
+
+    The result convention of issue 8 (docs/results.md) renamed two things, mapped back here:
+    ``message`` of ``SolveResult`` and ``IKResult`` was one text per result (for a batch the
+    first failure), now the per-element ``message`` and that text is ``summary``;
+    ``PathResult.messages`` is now ``PathResult.message`` and ``PathResult.message`` is
+    ``summary``. ``max_endpoint_error`` None is now NaN. Raises AttributeError for a field
+    the result does not have.
+    """
+    if name == "messages":
+        value = result.message
+    elif name == "message" and hasattr(result, "summary"):
+        value = result.summary
+    else:
+        value = getattr(result, name)
+    if name == "max_endpoint_error" and isinstance(value, float) and value != value:
+        value = None
+    return normalise(name, value)
+
+
 #: Field names of every result class met, in order (written once into the fixture).
 SCHEMAS: dict[str, list[str]] = {}
 
@@ -151,7 +172,7 @@ def encode(value):
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         names = [f.name for f in dataclasses.fields(value)]
         known = SCHEMAS.setdefault(type(value).__name__, names)
-        return [type(value).__name__] + [encode(normalise(n, getattr(value, n))) for n in known]
+        return [type(value).__name__] + [encode(field(value, n)) for n in known]
     if isinstance(value, dict):
         return ["d", {str(k): encode(v) for k, v in sorted(value.items())}]
     if isinstance(value, np.ndarray) and value.ndim == 0:
