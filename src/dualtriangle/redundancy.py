@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import messages
 from .errors import OK, Status, as_finite_array, check_magnitude, invalid, status_array
 from .kinematics import _wrap, endpoint, jacobian
 from .manipulator import Manipulator
@@ -1193,7 +1194,8 @@ def ik(
 
     if not bool(arm.within_limits(q0)):
         status[:] = "joint_limits"
-        message[:] = f"q0 = {_fmt(q0)} is at or beyond the joint limits |q_i| < {_fmt(limits)}"
+        j = int(np.argmax(np.abs(q0) >= limits))
+        message[:] = messages.start_beyond_joint_limit(f"q0[{j}]", q0[j], limits[j])
         summary = str(message[0])
     else:
         rmin, rmax = workspace_radii(arm)
