@@ -32,7 +32,9 @@ The cases (inputs are rounded to 6 decimals so that they are short and exact as 
 
 Not recorded: the fields that issue 7 adds (``target_error``, ``falls_to``); the test
 compares only the fields stored here. Representation, not number: ``load_margin`` None
-(single target, today) is stored as NaN, 0-d arrays as scalars, statuses as ``str``.
+(single target, today) is stored as NaN, 0-d arrays as scalars, statuses as ``str``; the
+result convention of issue 8 (``message`` per element, ``summary``) is mapped back to the
+recorded fields by :func:`field`.
 
 The committed file was regenerated after issue 7 (its exact spring lengths and the simulator in
 the arm's own units change last bits: at most 4.4e-12 absolute in a flow that does not settle,
