@@ -44,13 +44,18 @@ STATUS_CODES = tuple(s.value for s in Status if s is not Status.OK)
 OK = Status.OK
 
 
+_BY_VALUE = {s.value: s for s in Status}
+
+
 def status_array(codes) -> np.ndarray:
     """An object array of :class:`Status` of the shape of ``codes`` (str or Status entries)."""
     arr = np.asarray(codes, dtype=object)
-    out = np.empty(arr.shape, dtype=object)
-    for i, c in enumerate(arr.ravel()):
-        out.reshape(-1)[i] = Status(c)
-    return out
+    out = np.empty(arr.size, dtype=object)
+    try:
+        out[:] = [_BY_VALUE[c] for c in arr.ravel()]
+    except KeyError as e:
+        raise ValueError(f"unknown status code {e.args[0]!r}") from None
+    return out.reshape(arr.shape)
 
 
 #: Accepted range of every dimensionless magnitude, ends included (docs/conventions.md,
