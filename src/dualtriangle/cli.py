@@ -585,8 +585,8 @@ def _eq2_note(seg) -> str:
 
 def _cmd_control_law(args) -> _Report:
     seg = _segment(args, _config(args))
-    res = control_law(seg, args.q, args.m_ext)
-    status, message = res.status, res.message
+    res = control_law(seg, args.q, args.m_ext)  # a scalar q: scalar fields
+    status, message = str(res.status), str(res.message)
     # the segment command judges the configuration it produces (K <= 0 there is
     # unstable_configuration, numbers kept); the other failures have no numbers to show
     if status not in (OK, "unstable_configuration"):

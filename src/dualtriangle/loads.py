@@ -341,7 +341,7 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
     # per configuration: its first failing segment in the order of the codes
     message = np.full(batch, "", dtype=object)
     flat_st = seg_status.reshape(-1, arm.n)
-    for j in np.flatnonzero(status.ravel() != OK):
+    for j in map(int, np.flatnonzero(status.ravel() != OK)):
         code = status.ravel()[j]
         i = int(np.flatnonzero(flat_st[j] == code)[0])
         message.reshape(-1)[j] = (
@@ -358,10 +358,6 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
             summary = f"segment {i + 1}{where}: {_segment_message(arm, i, code, q, tau, rest, j)}"
             break
     success = status == OK
-    if not batch:
-        status, success, message = Status(status[()]), bool(success[()]), str(message[()])
-    else:
-        status = status_array(status)
     return ControlInputs(
         q=q,
         tau=tau,
@@ -369,9 +365,9 @@ def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
         rest_lengths=rest,
         stiffness=K,
         segment_status=seg_status,
-        status=status,
-        success=success,
-        message=message,
+        status=status_array(status) if batch else Status(str(status[()])),
+        success=success if batch else bool(success[()]),
+        message=message if batch else str(message[()]),
         summary=summary,
     )
 

@@ -1250,12 +1250,12 @@ def ik(
                 f"{_fmt(limits)}"
             )
 
-        bad = np.flatnonzero(status != OK)
-        for i in bad:
-            message[i] = explain(int(i), f"target {_fmt(T[i])}")
-        if len(bad):
-            i = int(bad[0])
-            summary = explain(i, f"target {_fmt(T[i])}" + (f" (index {i})" if not single else ""))
+        bad = [int(k) for k in np.flatnonzero(status != OK)]
+        for k in bad:
+            message[k] = explain(k, f"target {_fmt(T[k])}")
+        if bad:
+            k = bad[0]
+            summary = explain(k, f"target {_fmt(T[k])}" + (f" (index {k})" if not single else ""))
 
     failed = status != OK
     keep_q = ~failed | (
