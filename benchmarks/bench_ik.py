@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from dualtriangle import Manipulator
+from dualtriangle import Manipulator, presets
 from dualtriangle import kinematics as kin
 from dualtriangle import redundancy as rd
 
@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(0)
     q_true = rng.uniform(-1.0, 1.0, (args.targets, 3)) * lim * 0.999
     T = kin.endpoint(arm, q_true)
-    q0 = np.array([-0.1, 0.1, 0.1])  # the paper's initial configuration
+    q0 = np.array(presets.Q0)  # the paper's initial configuration
     N = len(T)
 
     print(f"numpy {np.__version__}, python {platform.python_version()}, {os.cpu_count()} CPUs")

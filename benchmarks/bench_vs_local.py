@@ -19,7 +19,7 @@ import time
 import numpy as np
 from scipy.optimize import minimize
 
-from dualtriangle import Manipulator
+from dualtriangle import Manipulator, presets
 from dualtriangle import kinematics as kin
 from dualtriangle import redundancy as rd
 
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(1)
     q_true = rng.uniform(-1.0, 1.0, (args.targets, 3)) * arm.joint_limits * 0.999
     T = kin.endpoint(arm, q_true)
-    q0 = np.array([-0.1, 0.1, 0.1])
+    q0 = np.array(presets.Q0)
     N = len(T)
     print(f"{N} random reachable targets, paper's arm, q0 = {q0.tolist()}")
     print(

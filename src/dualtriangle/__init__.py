@@ -11,7 +11,7 @@ written down once in ``docs/conventions.md``.
 (True, 'ok')
 """
 
-from . import kinematics, loads, pipeline, redundancy, segment, statics
+from . import kinematics, loads, pipeline, presets, redundancy, segment, statics
 from .errors import STATUS_CODES, DualTriangleError
 from .kinematics import endpoint, jacobian, joint_positions, triangle_corners
 from .loads import joint_torques, load_margin, potential_hessian
@@ -59,6 +59,7 @@ __all__ = [
     "loads",
     "pipeline",
     "potential_hessian",
+    "presets",
     "redundancy",
     "segment",
     "simulate",

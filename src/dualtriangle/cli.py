@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config as cfg
+from . import presets
 from .errors import OK, DualTriangleError, invalid
 from .segment import (
     control_law,
@@ -57,9 +58,9 @@ __all__ = ["build_parser", "main"]
 #: Default output folder of ``dualtriangle demo``.
 DEMO_DIR = "dualtriangle-demo"
 #: The paper's example (Sec. III, Fig. 5-6): initial configuration of the demo.
-DEMO_Q0 = (-0.1, 0.1, 0.1)
+DEMO_Q0 = presets.Q0
 #: Load of the demo's loaded run (end-point force, units k b).
-DEMO_FORCE = (0.0, -0.05)
+DEMO_FORCE = presets.FORCE
 #: The demo path ends this fraction of the reach away from joint 1, at 45 degrees.
 DEMO_END_FRACTION = 0.85
 #: Waypoints of a ``path --line`` / ``--circle`` without ``--points``.
@@ -150,10 +151,10 @@ def _common_options() -> argparse.ArgumentParser:
     )
     s = p.add_argument_group("segment parameters (uniform symmetric arm; lengths in units of b)")
     for flag, default, text in (
-        ("--a", 1.1, "half-base a of each triangle"),
-        ("--b", 1.0, "height b of each triangle"),
-        ("--k", 1.0, "spring stiffness k"),
-        ("--L0", 0.7, "nominal spring rest length L0"),
+        ("--a", presets.A, "half-base a of each triangle"),
+        ("--b", presets.B, "height b of each triangle"),
+        ("--k", presets.K, "spring stiffness k"),
+        ("--L0", presets.L0, "nominal spring rest length L0"),
     ):
         s.add_argument(
             flag,
@@ -421,7 +422,8 @@ def build_parser() -> argparse.ArgumentParser:
         ],
         help="the paper's 3-segment example along a path, unloaded and loaded (start here)",
         description=(
-            "The paper's example (a/b = 1.1, L0/b = 0.7, q0 = (-0.1, 0.1, 0.1)) moved along a "
+            f"The paper's example (a/b = {presets.A / presets.B:g}, "
+            f"L0/b = {presets.L0 / presets.B:g}, q0 = {DEMO_Q0}) moved along a "
             "straight line, from the end-point at q0 to the point at "
             f"{DEMO_END_FRACTION:g} of the reach from joint 1 at 45 degrees, first unloaded, "
             f"then under the end-point force F = ({DEMO_FORCE[0]:g}, {DEMO_FORCE[1]:g}) "

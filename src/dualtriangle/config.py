@@ -33,6 +33,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import presets
 from .errors import DualTriangleError, check_magnitude, invalid
 from .manipulator import Manipulator
 from .redundancy import OBJECTIVES as _SOLVER_OBJECTIVES
@@ -51,8 +52,15 @@ __all__ = [
     "resolve_segment",
 ]
 
-#: Defaults of the uniform symmetric arm (the paper's example, b = 1, k = 1), shared with the CLI.
-DEFAULTS = {"n_segments": 3, "a": 1.1, "b": 1.0, "k": 1.0, "L0": 0.7}
+#: Defaults of the uniform symmetric arm (the paper's example, :mod:`dualtriangle.presets`),
+#: shared with the CLI.
+DEFAULTS: dict[str, float] = {
+    "n_segments": presets.N_SEGMENTS,
+    "a": presets.A,
+    "b": presets.B,
+    "k": presets.K,
+    "L0": presets.L0,
+}
 
 #: Redundancy-resolution objectives, re-exported for the CLI.
 OBJECTIVES = _SOLVER_OBJECTIVES

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import kinematics
+from . import kinematics, presets
 from .errors import DualTriangleError, invalid
 from .manipulator import Manipulator
 from .segment import (
@@ -53,17 +53,18 @@ __all__ = [
 ]
 
 DPI = 130
-#: The paper's arm (Sec. III): three equal symmetric segments, a/b = 1.1, L0/b = 0.7, b = k = 1.
-PAPER_ARM = Manipulator.symmetric(3, a=1.1, b=1.0, k=1.0, L0=0.7)
+#: The paper's arm (Sec. III): three equal symmetric segments, a/b = 1.1, L0/b = 0.7, b = k = 1
+#: (:func:`dualtriangle.presets.paper_arm`).
+PAPER_ARM = presets.paper_arm()
 #: The printed caption of Fig. 6 gives other parameters than the text: a/b = 1.0, L0/b = 1.0.
-CAPTION_ARM = Manipulator.symmetric(3, a=1.0, b=1.0, k=1.0, L0=1.0)
+CAPTION_ARM = presets.caption_arm()
 #: The paper's initial configuration for Fig. 5 and 6 (rad).
-PAPER_Q0 = (-0.1, 0.1, 0.1)
+PAPER_Q0 = presets.Q0
 #: Fig. 5 target for the paper's arm: far enough from q0 that objectives (a) and (b) pick
 #: visibly different arms (for another arm its offset from joint 1 is scaled by reach / 5b).
 FIG5_TARGET = (5.0, 2.0)
 #: Fig. 6 load: a downward end-point force of 0.05 k b (a small payload).
-FIG6_FORCE = (0.0, -0.05)
+FIG6_FORCE = presets.FORCE
 #: Fig. 6 path: an arc of targets about joint 1, radius (in units of reach / 5, i.e. b for the
 #: paper's arm), polar angles from/to (deg).
 FIG6_ARC = (4.3, -10.0, 105.0)
@@ -429,7 +430,9 @@ def _fig2_branches(ax, a, L0_max, marked, *, b=1.0, k=1.0):
     ax.grid(alpha=0.3)
 
 
-def fig2(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, note: str = "") -> Path:
+def fig2(
+    path, *, a: float = presets.A, b: float = presets.B, k: float = presets.K, note: str = ""
+) -> Path:
     """Fig. 2: torque-angle curves M(q) and equilibria for L1^0 = L2^0 = L0.
 
     Left: a/b = 0.5 (threshold 1.5b), where monotonic and two-mode curves both occur; right:
@@ -503,7 +506,13 @@ def _masked(y, keep):
 
 
 def fig3(
-    path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7, note: str = ""
+    path,
+    *,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    L0: float = presets.L0,
+    note: str = "",
 ) -> Path:
     """Fig. 3: Delta(q), stiffness K and sensitivity dDelta/dq for several L0 (default a/b = 1.1).
 
@@ -591,10 +600,10 @@ def fig4_bent_pose(arm: Manipulator) -> np.ndarray:
 def fig4(
     path,
     *,
-    a: float = 1.1,
-    b: float = 1.0,
-    k: float = 1.0,
-    L0: float = 0.7,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    L0: float = presets.L0,
     arm: Manipulator | None = None,
     note: str = "",
 ) -> Path:
@@ -609,7 +618,7 @@ def fig4(
     from .plots import draw_manipulator, segment_color
 
     if arm is None:
-        arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+        arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
     arm = _check_arm(arm)
     s0 = arm.segments[0]
     b = s0.b1  # the length unit of the axes
@@ -748,10 +757,10 @@ def fig5_target(arm: Manipulator) -> np.ndarray:
 def fig5(
     path,
     *,
-    a: float = 1.1,
-    b: float = 1.0,
-    k: float = 1.0,
-    L0: float = 0.7,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    L0: float = presets.L0,
     target=None,
     q0=PAPER_Q0,
     arm: Manipulator | None = None,
@@ -764,7 +773,7 @@ def fig5(
     from .plots import draw_manipulator
 
     if arm is None:
-        arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+        arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
     arm = _check_arm(arm)
     _check_three(arm, "fig5")
     b = arm.segments[0].b1  # the length unit of the axes

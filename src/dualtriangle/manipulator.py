@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import presets
 from .errors import as_finite_array, check_magnitude, invalid
 from .segment import Segment
 
@@ -48,9 +49,15 @@ class Manipulator:
 
     @classmethod
     def symmetric(
-        cls, n_segments: int = 3, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7
+        cls,
+        n_segments: int = presets.N_SEGMENTS,
+        a: float = presets.A,
+        b: float = presets.B,
+        k: float = presets.K,
+        L0: float = presets.L0,
     ) -> Manipulator:
-        """``n_segments`` equal symmetric segments (the paper's arm for n = 3 and defaults)."""
+        """``n_segments`` equal symmetric segments (the paper's arm for the defaults,
+        :mod:`dualtriangle.presets`)."""
         if (
             isinstance(n_segments, bool)
             or not isinstance(n_segments, (int, np.integer))

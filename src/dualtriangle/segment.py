@@ -29,6 +29,7 @@ from fractions import Fraction
 import numpy as np
 from scipy.optimize import brentq
 
+from . import presets
 from .errors import OK, as_finite_array, check_magnitude, check_positive_finite, invalid
 
 __all__ = [
@@ -88,10 +89,17 @@ class Segment:
         check_magnitude("k2", self.k2, self.k1, "k1")
 
     @classmethod
-    def symmetric(cls, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7) -> Segment:
+    def symmetric(
+        cls,
+        a: float = presets.A,
+        b: float = presets.B,
+        k: float = presets.K,
+        L0: float = presets.L0,
+    ) -> Segment:
         """The paper's symmetric segment: a1 = a2 = a, b1 = b2 = b, k1 = k2 = k.
 
-        Defaults are the paper's example a/b = 1.1, L0/b = 0.7 with b = 1, k = 1.
+        Defaults are the paper's example (:mod:`dualtriangle.presets`: a/b = 1.1, L0/b = 0.7
+        with b = 1, k = 1).
         """
         for name, value in (("a", a), ("b", b), ("k", k), ("L0", L0)):
             check_positive_finite(name, value)
