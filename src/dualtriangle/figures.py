@@ -621,7 +621,7 @@ def fig4(
         arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
     arm = _check_arm(arm)
     s0 = arm.segments[0]
-    b = s0.b1  # the length unit of the axes
+    b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
     qb = fig4_bent_pose(arm)
     fig = _new_figure((11.8, 5.3))
@@ -776,7 +776,7 @@ def fig5(
         arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
     arm = _check_arm(arm)
     _check_three(arm, "fig5")
-    b = arm.segments[0].b1  # the length unit of the axes
+    b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
     target = fig5_target(arm) if target is None else np.asarray(target, dtype=float)
     q0 = np.asarray(q0, dtype=float)
@@ -998,7 +998,7 @@ def _fig6_one(path, arm: Manipulator, *, grid=40, note=""):
 
     from .plots import draw_manipulator
 
-    b, k = arm.segments[0].b1, arm.segments[0].k1  # units of length and of force (k b)
+    b, k = arm.length_scale, arm.stiffness_scale  # units of length and of force (k b)
     (x0, x1), (y0, y1) = reachable_box(arm)
     X, Y = np.meshgrid(np.linspace(x0, x1, grid), np.linspace(y0, y1, grid))
     T = np.stack([X.ravel(), Y.ravel()], axis=-1)

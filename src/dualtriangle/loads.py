@@ -415,9 +415,9 @@ def _margin_batch(arm: Manipulator, q, F) -> np.ndarray:
         ],
         -1,
     )
-    scale = np.array([(s.k1 + s.k2) * max(s.c1, s.c2) for s in segs])
-    singular = np.any(np.abs(dM) <= 1e-12 * scale, axis=-1)  # as segment.control_law decides
-    dM = np.where(np.abs(dM) <= 1e-12 * scale, 1.0, dM)
+    tiny = np.stack([segment.is_singular_control(s, dM[..., i]) for i, s in enumerate(segs)], -1)
+    singular = np.any(tiny, axis=-1)  # as segment.control_law decides
+    dM = np.where(tiny, 1.0, dM)
     D0 = -M0 / dM
     D1 = -tau / dM
     H0 = _diag(K00 + D0 * dK)

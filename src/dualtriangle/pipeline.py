@@ -381,7 +381,7 @@ def solve(
 
     # simulation check, released from q0 with the computed rest lengths and force
     if simulate and np.any(ok):
-        b = arm.segments[0].b1
+        b = arm.length_scale
         # the reference is the target, or for the linearised step where that step lands
         ref = p if objective == "linearized" else T
         for i in np.flatnonzero(ok):

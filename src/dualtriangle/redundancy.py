@@ -186,11 +186,6 @@ def workspace_radii(arm: Manipulator) -> tuple[float, float]:
     return max(0.0, 2.0 * float(l.max()) - total), total
 
 
-def _length_scale(arm: Manipulator) -> float:
-    """The unit b of the tolerances: the largest triangle height of the chain."""
-    return max(max(s.b1, s.b2) for s in arm.segments)
-
-
 def _jjt_inverse(J):
     """``(J J^T)^-1`` of 2 x n Jacobians and ``cond(J J^T)``, shape (..., 2, 2) and (...)."""
     A = J @ np.swapaxes(J, -1, -2)
@@ -299,7 +294,7 @@ def _n3_pieces(arm: Manipulator, T) -> _Pieces:
     x = T[:, 0] - arm.base_offset
     y = T[:, 1]
     r = np.hypot(x, y)
-    tiny = r <= 1e-150 * _length_scale(arm)
+    tiny = r <= 1e-150 * arm.length_scale
     psi = np.where(tiny, 0.0, np.arctan2(y, x))
     s = l2 + l3
     rs = np.where(tiny, 1.0, r)
@@ -1179,7 +1174,7 @@ def ik(
             )
 
     N = len(T)
-    tol = REACH_TOL * _length_scale(arm)
+    tol = REACH_TOL * arm.length_scale
     q = np.full((N, n), np.nan)
     f = np.full(N, np.nan)
     status = np.full(N, OK, dtype=object)

@@ -41,6 +41,7 @@ __all__ = [
     "control_law",
     "equilibria",
     "fold_distances",
+    "is_singular_control",
     "monotonicity_threshold",
     "rest_lengths_from_delta",
     "satisfies_monotonicity",
@@ -52,6 +53,10 @@ __all__ = [
     "torque_delta_derivative",
     "torque_symmetric",
 ]
+
+#: Control is singular (``singular_control``: Delta cannot hold the angle) where
+#: ``|dM/dDelta| <= SINGULAR_CONTROL_TOL (k1 + k2) max(c1, c2)`` (:func:`is_singular_control`).
+SINGULAR_CONTROL_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -424,6 +429,16 @@ def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
     """
     s1, s2 = _springs(seg, q)
     return np.float64(seg.k1 * s1.g + seg.k2 * s2.g)
+
+
+def is_singular_control(seg: Segment, dM) -> np.ndarray:
+    """Whether ``dM/dDelta`` (:func:`torque_delta_derivative`) is too small for Delta to hold
+    the angle: ``|dM| <= SINGULAR_CONTROL_TOL (k1 + k2) max(c1, c2)``, shape of ``dM``.
+
+    The one threshold of ``singular_control``, used by :func:`control_law` and the load margin.
+    """
+    scale = (seg.k1 + seg.k2) * max(seg.c1, seg.c2)
+    return np.abs(dM) <= SINGULAR_CONTROL_TOL * scale
 
 
 def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
@@ -931,8 +946,7 @@ def _control_law(seg: Segment, q, m_ext, *, judge_stability: bool = True) -> Con
 
     dM = torque_delta_derivative(seg, qs)
     M0 = torque(seg, qs, rest_lengths_from_delta(seg, np.zeros_like(qs)))
-    scale = (seg.k1 + seg.k2) * max(seg.c1, seg.c2)
-    singular = (np.abs(dM) <= 1e-12 * scale) & ~beyond
+    singular = is_singular_control(seg, dM) & ~beyond
     dM_safe = np.where(singular, 1.0, dM)
     delta = -(m_ext + M0) / dM_safe
     rest = rest_lengths_from_delta(seg, delta)
