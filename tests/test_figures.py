@@ -846,3 +846,21 @@ def test_fig5_with_an_unequal_arm(saved_figures, tmp_path):
         np.testing.assert_allclose(
             [ln.get_xdata()[0], ln.get_ydata()[0]], [1.0 + 4 * s, 2 * s], rtol=1e-14
         )
+
+
+def test_demo_figure_one_panel_per_run(tmp_path):
+    from matplotlib.image import imread
+
+    from dualtriangle.pipeline import line_path, solve_path
+
+    arm = figures.PAPER_ARM
+    targets = line_path((5.0, 1.0), (4.5, 2.0), 3)
+    runs = {
+        "unloaded": (solve_path(arm, targets, q0=figures.PAPER_Q0), (0.0, 0.0)),
+        "loaded": (solve_path(arm, targets, q0=figures.PAPER_Q0, force=(0, -0.05)), (0, -0.05)),
+    }
+    path = figures.demo_figure(tmp_path / "demo.png", arm, runs)
+    assert path == tmp_path / "demo.png"
+    assert path.read_bytes()[:8] == PNG_SIGNATURE
+    # 6.5 x 5.2 inches a panel at 120 dpi
+    assert imread(path).shape[:2] == (624, 2 * 780)

@@ -1387,54 +1387,6 @@ def _demo_path(arm, q0, m: int) -> np.ndarray:
     return line_path(p0, end, m)
 
 
-def _demo_figure(arm, runs: dict, out: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    from .plots import draw_manipulator
-
-    fig, axes = plt.subplots(1, len(runs), figsize=(6.5 * len(runs), 5.2), squeeze=False)
-    for ax, (name, (run, force)) in zip(axes[0], runs.items(), strict=True):
-        res = run.result
-        ok = np.flatnonzero(res.success)
-        picks = (
-            ok[np.linspace(0, len(ok) - 1, min(5, len(ok))).round().astype(int)] if len(ok) else []
-        )
-        for j, i in enumerate(picks):
-            draw_manipulator(
-                ax,
-                arm,
-                res.q[i],
-                alpha=0.35 + 0.65 * (j == len(picks) - 1),
-                springs=j == len(picks) - 1,
-                base=j == 0,
-                label="arm along the path" if j == 0 else None,
-            )
-        ax.plot(res.targets[:, 0], res.targets[:, 1], "k--", lw=1.0, label="path (targets)")
-        if np.hypot(*force) > 0:
-            i = picks[-1] if len(picks) else 0
-            p = res.endpoint[i]
-            scale = 0.8 / max(np.hypot(*force), 1e-300)
-            ax.annotate(
-                "",
-                xy=(p[0] + scale * force[0], p[1] + scale * force[1]),
-                xytext=(p[0], p[1]),
-                arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 2},
-            )
-        ax.set_title(
-            f"{name}: F = ({force[0]:g}, {force[1]:g}), {len(ok)}/{len(res.status)} confirmed"
-        )
-        ax.set_xlabel("x / b")
-        ax.set_ylabel("y / b")
-        ax.legend(loc="lower left", fontsize=8)
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-    fig.tight_layout()
-    path = out / "demo_arm_along_path.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
 def _demo_table(run: _PathRun, n: int) -> list[str]:
     res = run.result
     head = f"  {'#':>3} {'x':>7} {'y':>7}  " + " ".join(
@@ -1488,11 +1440,12 @@ def _cmd_demo(args) -> _Report:
             runs[name] = (run, force)
             files.append(run.summary["file"])
         if not args.no_figures:
-            from .figures import make_figures
+            from .figures import demo_figure, make_figures
 
             stage = "figures"
             print("demo: drawing figures ...", file=sys.stderr, flush=True)
-            files.append(str(_demo_figure(arm, runs, out)))
+            demo_runs = {k: (run.result, force) for k, (run, force) in runs.items()}
+            files.append(str(demo_figure(out / "demo_arm_along_path.png", arm, demo_runs)))
 
             def progress(item):
                 if isinstance(item, str):

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from .segment import (
     torque,
 )
 
+if TYPE_CHECKING:
+    from .pipeline import PathResult
+
 __all__ = [
     "CAPTION_ARM",
     "FIGURE_NAMES",
@@ -37,6 +41,7 @@ __all__ = [
     "PAPER_Q0",
     "control_input_maps",
     "control_law_curves",
+    "demo_figure",
     "equilibrium_branches",
     "fig2",
     "fig3",
@@ -1340,3 +1345,64 @@ def make_figures(
         if progress is not None:
             progress(path)
     return written
+
+
+#: Resolution of :func:`demo_figure`'s PNG.
+DEMO_DPI = 120
+
+
+def demo_figure(
+    path, arm: Manipulator, runs: Mapping[str, tuple[PathResult, Sequence[float]]]
+) -> Path:
+    """The ``dualtriangle demo`` figure: the arm moved along a path, one panel per run.
+
+    ``runs`` maps a run's name (the panel title) to its :class:`~dualtriangle.pipeline.PathResult`
+    and the end-point force it was solved under. Each panel draws the arm at up to five
+    confirmed waypoints spread along the path (the last with its springs), the path of
+    targets, the force as an arrow at the last drawn end-point (when it is not zero), and says
+    how many waypoints were confirmed. Writes one PNG to ``path`` and returns it.
+    """
+    from matplotlib.figure import Figure
+
+    from .plots import draw_manipulator
+
+    fig = Figure(figsize=(6.5 * len(runs), 5.2))
+    axes = fig.subplots(1, len(runs), squeeze=False)
+    for ax, (name, (res, force)) in zip(axes[0], runs.items(), strict=True):
+        ok = np.flatnonzero(res.success)
+        picks = (
+            ok[np.linspace(0, len(ok) - 1, min(5, len(ok))).round().astype(int)] if len(ok) else []
+        )
+        for j, i in enumerate(picks):
+            draw_manipulator(
+                ax,
+                arm,
+                res.q[i],
+                alpha=0.35 + 0.65 * (j == len(picks) - 1),
+                springs=j == len(picks) - 1,
+                base=j == 0,
+                label="arm along the path" if j == 0 else None,
+            )
+        ax.plot(res.targets[:, 0], res.targets[:, 1], "k--", lw=1.0, label="path (targets)")
+        if np.hypot(*force) > 0:
+            i = picks[-1] if len(picks) else 0
+            p = res.endpoint[i]
+            scale = 0.8 / max(np.hypot(*force), 1e-300)
+            ax.annotate(
+                "",
+                xy=(p[0] + scale * force[0], p[1] + scale * force[1]),
+                xytext=(p[0], p[1]),
+                arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 2},
+            )
+        ax.set_title(
+            f"{name}: F = ({force[0]:g}, {force[1]:g}), {len(ok)}/{len(res.status)} confirmed"
+        )
+        ax.set_xlabel("x / b")
+        ax.set_ylabel("y / b")
+        ax.legend(loc="lower left", fontsize=8)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=DEMO_DPI, format="png")
+    return path
