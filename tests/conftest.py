@@ -47,3 +47,16 @@ def unequal_arm() -> Manipulator:
 def eq2_failing_arm() -> Manipulator:
     """``--a 0.5 --L0 1.0``: fails eq. (2), whose threshold 2b(1 - (a/b)^2) is 1.5 b."""
     return Manipulator.symmetric(3, a=0.5, L0=1.0)
+
+
+@pytest.fixture
+def matplotlib_agg():
+    """matplotlib with the Agg backend (files only); the test is skipped without it.
+
+    matplotlib is the optional extra ``plot``: a test that draws, or runs ``figures`` or
+    ``demo`` with figures, asks for this fixture so that it is skipped, not failing, when
+    matplotlib is not installed.
+    """
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    return matplotlib

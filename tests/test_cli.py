@@ -1028,7 +1028,7 @@ def test_path_and_equilibria_read_the_config_file_and_flags_override_it(capsys, 
 # demo
 
 
-def test_demo_writes_everything_and_confirms_every_point(capsys, tmp_path):
+def test_demo_writes_everything_and_confirms_every_point(capsys, tmp_path, matplotlib_agg):
     out = tmp_path / "demo"
     code, obj, _ = run(capsys, "demo", "--out", out, "--points", 3)
     assert code == 0 and obj["status"] == "ok"
@@ -1056,7 +1056,7 @@ def test_demo_writes_everything_and_confirms_every_point(capsys, tmp_path):
             assert Path(f).read_bytes()[:8] == PNG_MAGIC
 
 
-def test_demo_passes_its_arm_to_the_figures(capsys, tmp_path, monkeypatch):
+def test_demo_passes_its_arm_to_the_figures(capsys, tmp_path, monkeypatch, matplotlib_agg):
     from dualtriangle import figures
 
     got = []
@@ -1112,7 +1112,7 @@ def test_demo_default_folder_and_config_force(capsys, tmp_path, monkeypatch):
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def test_figures_writes_png_files(capsys, tmp_path):
+def test_figures_writes_png_files(capsys, tmp_path, matplotlib_agg):
     code, obj, err = run(capsys, "figures", "--out", tmp_path / "figs", "--only", "2", "fig3")
     assert code == 0 and set(obj) == {"status", "files", "notes"} and obj["status"] == "ok"
     assert obj["notes"] == []
@@ -1151,7 +1151,7 @@ def _eq4(q, a, b, L0):
     return (L0 * b * np.sin(q / 2) - (b * b - a * a) * np.sin(q)) / (a * np.cos(q / 2))
 
 
-def test_figures_takes_segment_parameters(capsys, tmp_path, monkeypatch):
+def test_figures_takes_segment_parameters(capsys, tmp_path, monkeypatch, matplotlib_agg):
     seen = _spy_figure_data(monkeypatch)
     out = tmp_path / "figs"
     code, obj, _ = run(capsys, "figures", "--a", 1.0, "--L0", 1.0, "--only", 3, 4, "--out", out)
@@ -1171,7 +1171,7 @@ def test_figures_takes_segment_parameters(capsys, tmp_path, monkeypatch):
     assert seen["arms"] == [Manipulator.symmetric(3, a=1.0, L0=1.0)] * 2
 
 
-def test_figures_reads_config_and_flags_override(capsys, tmp_path, monkeypatch):
+def test_figures_reads_config_and_flags_override(capsys, tmp_path, monkeypatch, matplotlib_agg):
     seen = _spy_figure_data(monkeypatch)
     cfg = tmp_path / "arm.toml"
     cfg.write_text("n_segments = 3\na = 0.9\nk = 2.0\nL0 = 0.8\n", encoding="utf-8")
@@ -1200,7 +1200,7 @@ def test_figures_reads_config_and_flags_override(capsys, tmp_path, monkeypatch):
     assert seen["arms"] == [arm, arm]
 
 
-def test_figures_notes_for_other_arms(capsys, tmp_path, monkeypatch):
+def test_figures_notes_for_other_arms(capsys, tmp_path, monkeypatch, matplotlib_agg):
     from dualtriangle import figures
 
     drawn = []
@@ -1248,7 +1248,7 @@ def test_figures_notes_for_other_arms(capsys, tmp_path, monkeypatch):
         (["--config", "SEGS", "--a", "1.0"], "--a cannot override the per-segment"),
     ],
 )
-def test_figures_bad_requests(capsys, tmp_path, argv, needle):
+def test_figures_bad_requests(capsys, tmp_path, argv, needle, matplotlib_agg):
     (tmp_path / "bad.toml").write_text("a = -1\n", encoding="utf-8")
     (tmp_path / "segs.toml").write_text(
         "[[segments]]\na = 1.0\nb = 1.0\nk = 1.0\nL0 = 0.7\n", encoding="utf-8"

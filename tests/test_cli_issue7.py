@@ -223,7 +223,7 @@ def test_simulate_unstable_equilibrium_and_where_it_falls(capsys):
 # figures
 
 
-def test_figures_eq2_note(capsys, tmp_path, monkeypatch):
+def test_figures_eq2_note(capsys, tmp_path, monkeypatch, matplotlib_agg):
     # a/b = 0.5 with L0 = 1 fails eq. (2): make_figures says so (contract item 6), the CLI
     # passes every note on to the JSON and stderr (the drawing itself is stubbed: it is
     # tested in test_figures)
@@ -245,7 +245,7 @@ def test_figures_eq2_note(capsys, tmp_path, monkeypatch):
     assert code == 0 and not [n for n in obj["notes"] if "eq. (2)" in n]
 
 
-def test_figures_wrote_one_file_singular(capsys, tmp_path, monkeypatch):
+def test_figures_wrote_one_file_singular(capsys, tmp_path, monkeypatch, matplotlib_agg):
     from dualtriangle import figures
 
     def stub(path, **kw):  # the drawing is tested elsewhere
@@ -303,7 +303,7 @@ def test_ctrl_c_in_ik_and_simulate(capsys, monkeypatch):
     assert_error(code, obj, "interrupted", 130)
 
 
-def test_ctrl_c_in_figures_keeps_what_was_written(capsys, tmp_path, monkeypatch):
+def test_ctrl_c_in_figures_keeps_what_was_written(capsys, tmp_path, monkeypatch, matplotlib_agg):
     from dualtriangle import figures
 
     def stub(path, **kw):
@@ -515,7 +515,7 @@ def test_path_out_needs_an_existing_folder(capsys, tmp_path):
     assert not (tmp_path / "missing").exists()  # nothing created at random places
 
 
-def test_demo_and_figures_create_only_their_own_folder(capsys, tmp_path):
+def test_demo_and_figures_create_only_their_own_folder(capsys, tmp_path, matplotlib_agg):
     for argv in (["demo", "--no-figures", "--points", "2"], ["figures", "--only", "2"]):
         out = tmp_path / "no" / "such" / "dir"
         code, obj, _ = run(capsys, *argv, "--out", out)

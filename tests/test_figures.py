@@ -697,15 +697,15 @@ def test_paper_arm_figures_have_no_eq2_marks(saved_figures, tmp_path):
 
 @pytest.fixture
 def saved_figures(monkeypatch):
-    """Figures written by figures._save, kept for inspection (the files are still written)."""
+    """Figures saved to a file, kept for inspection (the files are still written)."""
     figs = {}
-    real = figures._save
+    real = Figure.savefig
 
-    def save(fig, path):
+    def save(fig, path, *args, **kwargs):
         figs[Path(path).name[:4]] = fig
-        return real(fig, path)
+        return real(fig, path, *args, **kwargs)
 
-    monkeypatch.setattr(figures, "_save", save)
+    monkeypatch.setattr(Figure, "savefig", save)
     return figs
 
 
