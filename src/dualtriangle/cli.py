@@ -39,6 +39,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,6 +53,9 @@ from .segment import (
     satisfies_monotonicity,
     stiffness,
 )
+
+if TYPE_CHECKING:
+    from .pipeline import PathResult
 
 __all__ = ["build_parser", "main"]
 
@@ -140,7 +144,7 @@ def _int_at_least(lo: int):
     return parse
 
 
-def _common_options() -> argparse.ArgumentParser:
+def _common_options() -> _Parser:
     p = _Parser(add_help=False)
     g = p.add_argument_group("output and configuration")
     g.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
@@ -1199,8 +1203,8 @@ class _CsvRows:
         self.path = path
         self.n = n
         self.count = 0
-        self.fh = None
-        self.writer = None
+        self.fh: io.TextIOWrapper | None = None
+        self.writer: Any = None  # csv.writer(self.fh) once the file is open
 
     def __call__(self, k: int, sol) -> None:  # on_waypoint(k, sol: SolveResult)
         row = self._row(k, sol)
@@ -1245,7 +1249,7 @@ class _CsvRows:
 
 @dataclass
 class _PathRun:
-    result: object  # pipeline.PathResult
+    result: PathResult
     summary: dict
     first_error: tuple[str, str] | None
 
@@ -1447,13 +1451,13 @@ def _cmd_demo(args) -> _Report:
             demo_runs = {k: (run.result, force) for k, (run, force) in runs.items()}
             files.append(str(demo_figure(out / "demo_arm_along_path.png", arm, demo_runs)))
 
-            def progress(item):
+            def figure_written(item):
                 if isinstance(item, str):
                     print(f"demo: figures: {item}", file=sys.stderr, flush=True)
                 else:
                     files.append(str(item))
 
-            make_figures(out, arm=arm, progress=progress)
+            make_figures(out, arm=arm, progress=figure_written)
     except _Interrupted as exc:
         raise _Interrupted(
             f"demo, {stage}: {exc.message}; earlier files kept in {out}",
@@ -1508,8 +1512,9 @@ def _cmd_demo(args) -> _Report:
     if all_ok:
         lines.append("every waypoint confirmed by simulation")
         return _Report({"status": "ok", **extra}, "\n".join(lines))
-    name, (run, _) = next((k, v) for k, v in runs.items() if v[0].first_error is not None)
-    code, message = run.first_error
+    name, code, message = next(
+        (k, *run.first_error) for k, (run, _) in runs.items() if run.first_error is not None
+    )
     return _error_report(code, f"{name} path: {message}", extra=extra, text="\n".join(lines))
 
 

@@ -330,7 +330,9 @@ def resolve_arm(
             check_magnitude(key, merged[key], merged["b"], "b")
         except DualTriangleError as exc:
             raise invalid(f"{names[key]} with {names['b']}: {exc.message}") from None
-    return Manipulator.symmetric(**merged)
+    return Manipulator.symmetric(
+        int(merged["n_segments"]), a=merged["a"], b=merged["b"], k=merged["k"], L0=merged["L0"]
+    )
 
 
 def resolve_segment(
@@ -359,9 +361,9 @@ def resolve_segment(
         return config.segments[i - 1]
     arm = resolve_arm(config, a=a, b=b, k=k, L0=L0)
     if index is not None:
-        n = config.n_segments if config is not None and config.n_segments is not None else None
-        if index < 1 or (n is not None and index > n):
-            limit = f"between 1 and {n}" if n is not None else ">= 1"
+        m = config.n_segments if config is not None and config.n_segments is not None else None
+        if index < 1 or (m is not None and index > m):
+            limit = f"between 1 and {m}" if m is not None else ">= 1"
             raise invalid(f"--segment must be {limit}, got {index}")
     return arm.segments[0]
 

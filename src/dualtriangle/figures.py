@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -729,7 +729,7 @@ def redundancy_curves(arm: Manipulator, target, q0, *, n_points: int = 4001):
     lim = arm.joint_limits
     q1 = np.linspace(-lim[0], lim[0], n_points + 2)[1:-1]
     q0 = np.asarray(q0, dtype=float)
-    out = {"q1": q1}
+    out: dict = {"q1": q1}
     for br in (1, -1):
         q, res = kinematics.ik_given_q1(arm, np.asarray(target, dtype=float), q1, br)
         ok = (res == 0.0) & arm.within_limits(q)
@@ -1352,7 +1352,7 @@ DEMO_DPI = 120
 
 
 def demo_figure(
-    path, arm: Manipulator, runs: Mapping[str, tuple[PathResult, Sequence[float]]]
+    path, arm: Manipulator, runs: Mapping[str, tuple[PathResult, tuple[float, float]]]
 ) -> Path:
     """The ``dualtriangle demo`` figure: the arm moved along a path, one panel per run.
 

@@ -291,12 +291,12 @@ def solve(
 
     # q0 within the limits
     if not bool(arm.within_limits(q0)):
-        i = int(np.argmax(np.abs(q0) >= arm.joint_limits))
+        at = int(np.argmax(np.abs(q0) >= arm.joint_limits))
         fail(
             np.ones(N, dtype=bool),
             "joint_limits",
-            f"q0[{i}] = {float(q0[i])!r} rad is at or beyond the joint limit "
-            f"{float(arm.joint_limits[i])!r} rad",
+            f"q0[{at}] = {float(q0[at])!r} rad is at or beyond the joint limit "
+            f"{float(arm.joint_limits[at])!r} rad",
         )
 
     ok = status == OK

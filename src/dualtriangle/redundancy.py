@@ -318,7 +318,7 @@ def _n3_pieces(arm: Manipulator, T) -> _Pieces:
     cuf = np.where(fold, np.cos(alpha_hi), -1.0)
     suf_pos = np.where(fold, np.sin(alpha_hi), 0.0)
 
-    cols = {k: [] for k in ("ok", "estart", "sigma", "length", "suf", "q1f")}
+    cols: dict[str, list] = {k: [] for k in ("ok", "estart", "sigma", "length", "suf", "q1f")}
     arc_ok = alpha3 <= alpha_hi
     for sgn in (1.0, -1.0):
         # arc sgn * u in [alpha3, alpha_hi]; the fold (or u = +-pi) at u_f = sgn * alpha_hi

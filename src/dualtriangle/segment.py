@@ -393,7 +393,7 @@ def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
     M : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    return np.float64(_torque_of(seg, *_springs(seg, q), r1, r2))
+    return np.float64(_torque_of(seg, *_springs(seg, q), r1, r2))  # type: ignore[return-value]
 
 
 def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
@@ -414,7 +414,7 @@ def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
     K : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    return np.float64(_stiffness_of(seg, *_springs(seg, q), r1, r2))
+    return np.float64(_stiffness_of(seg, *_springs(seg, q), r1, r2))  # type: ignore[return-value]
 
 
 def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
@@ -428,7 +428,7 @@ def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
     dM_dDelta : ndarray, shape (...)
     """
     s1, s2 = _springs(seg, q)
-    return np.float64(seg.k1 * s1.g + seg.k2 * s2.g)
+    return np.float64(seg.k1 * s1.g + seg.k2 * s2.g)  # type: ignore[return-value]
 
 
 def is_singular_control(seg: Segment, dM) -> np.ndarray:
@@ -449,7 +449,7 @@ def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
     dK_dDelta : ndarray, shape (...)
     """
     s1, s2 = _springs(seg, q)
-    return np.float64(seg.k2 * s2.B() - seg.k1 * s1.B())
+    return np.float64(seg.k2 * s2.B() - seg.k1 * s1.B())  # type: ignore[return-value]
 
 
 def torque_symmetric(q, delta, a: float, b: float, k: float, L0: float) -> np.ndarray:
