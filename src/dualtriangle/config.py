@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -228,7 +228,7 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
     return Config(**out)
 
 
-def load_config(path) -> Config:
+def load_config(path: str | Path) -> Config:
     """Read and validate a TOML configuration file.
 
     Raises
@@ -368,7 +368,9 @@ def resolve_segment(
     return arm.segments[0]
 
 
-def resolve_q0(config: Config | None, q0, arm: Manipulator, *, flag: str = "--q0"):
+def resolve_q0(
+    config: Config | None, q0: Sequence[float] | None, arm: Manipulator, *, flag: str = "--q0"
+) -> tuple[float, ...] | None:
     """Initial configuration: the flag, else the file's ``q0``, else ``None`` (the solver's default,
     the straight pose). The length must match the arm."""
     if q0 is not None:
@@ -389,7 +391,7 @@ def resolve_q0(config: Config | None, q0, arm: Manipulator, *, flag: str = "--q0
     return None
 
 
-def resolve_force(config: Config | None, force) -> tuple[float, float]:
+def resolve_force(config: Config | None, force: Sequence[float] | None) -> tuple[float, float]:
     """End-point force: the flag, else the file's ``force``, else ``(0, 0)``."""
     if force is not None:
         return (float(force[0]), float(force[1]))

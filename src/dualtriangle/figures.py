@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import kinematics, presets
 from .errors import DualTriangleError, invalid
@@ -249,7 +250,7 @@ def _segment_table(arm: Manipulator) -> str:
 
 def torque_curves(
     a: float, L0_values: Iterable[float], *, b: float = 1.0, k: float = 1.0, n_points: int = 721
-):
+) -> list[dict]:
     """Torque M(q) with equal rest lengths ``L1^0 = L2^0 = L0`` and its equilibria (M_ext = 0).
 
     Parameters
@@ -372,7 +373,9 @@ def _fig2_panel(ax, a, L0_values, *, b=1.0, k=1.0, legend_loc="upper right"):
     ax.grid(alpha=0.3)
 
 
-def equilibrium_branches(a: float, L0_values, *, b: float = 1.0, k: float = 1.0):
+def equilibrium_branches(
+    a: float, L0_values: ArrayLike, *, b: float = 1.0, k: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Equilibria of the unloaded segment with ``L1^0 = L2^0 = L0`` as L0 varies (pitchfork).
 
     Returns
@@ -436,7 +439,12 @@ def _fig2_branches(ax, a, L0_max, marked, *, b=1.0, k=1.0):
 
 
 def fig2(
-    path, *, a: float = presets.A, b: float = presets.B, k: float = presets.K, note: str = ""
+    path: str | Path,
+    *,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    note: str = "",
 ) -> Path:
     """Fig. 2: torque-angle curves M(q) and equilibria for L1^0 = L2^0 = L0.
 
@@ -475,7 +483,7 @@ def control_law_curves(
     k: float = 1.0,
     m_ext: float = 0.0,
     n_points: int = 401,
-):
+) -> list[dict]:
     """Control law Delta(q) (eq. 4/5) with the stiffness and sensitivity of the controlled pose.
 
     Returns
@@ -511,7 +519,7 @@ def _masked(y, keep):
 
 
 def fig3(
-    path,
+    path: str | Path,
     *,
     a: float = presets.A,
     b: float = presets.B,
@@ -603,7 +611,7 @@ def fig4_bent_pose(arm: Manipulator) -> np.ndarray:
 
 
 def fig4(
-    path,
+    path: str | Path,
     *,
     a: float = presets.A,
     b: float = presets.B,
@@ -713,7 +721,9 @@ def fig4(
 # Fig. 5: redundancy resolution, objectives (a) sum|dq| and (b) max|dq| along the solution set
 
 
-def redundancy_curves(arm: Manipulator, target, q0, *, n_points: int = 4001):
+def redundancy_curves(
+    arm: Manipulator, target: ArrayLike, q0: ArrayLike, *, n_points: int = 4001
+) -> dict:
     """Objectives (a) and (b) along the 1-D solution set, parametrised by q1 (eq. 7).
 
     Every q1 on a dense grid over ``|q1| < q_lim`` and both branches gives q2, q3 in closed form
@@ -760,14 +770,14 @@ def fig5_target(arm: Manipulator) -> np.ndarray:
 
 
 def fig5(
-    path,
+    path: str | Path,
     *,
     a: float = presets.A,
     b: float = presets.B,
     k: float = presets.K,
     L0: float = presets.L0,
-    target=None,
-    q0=PAPER_Q0,
+    target: ArrayLike | None = None,
+    q0: ArrayLike = PAPER_Q0,
     arm: Manipulator | None = None,
 ) -> Path:
     """Fig. 5: objectives (a) and (b) versus q1, both IK branches, optima; arms drawn.
@@ -922,7 +932,13 @@ def fig5(
 # Fig. 6: control inputs against the desired end-point
 
 
-def control_input_maps(arm: Manipulator, targets, *, force=(0.0, 0.0), q0=PAPER_Q0):
+def control_input_maps(
+    arm: Manipulator,
+    targets: ArrayLike,
+    *,
+    force: Sequence[float] | np.ndarray = (0.0, 0.0),
+    q0: Sequence[float] = PAPER_Q0,
+) -> dict:
     """Control inputs Delta_i for every target (the paper's algorithm, Sec. III).
 
     Uses ``pipeline.solve`` (configuration by min-norm redundancy resolution from q0, joint
@@ -954,7 +970,9 @@ def control_input_maps(arm: Manipulator, targets, *, force=(0.0, 0.0), q0=PAPER_
     }
 
 
-def reachable_box(arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.15):
+def reachable_box(
+    arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.15
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """Bounding box of the end-point over a grid of admissible configurations (for map axes).
 
     Returns
@@ -970,7 +988,7 @@ def reachable_box(arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
-def fig6_path(arm: Manipulator, n_points: int = 61):
+def fig6_path(arm: Manipulator, n_points: int = 61) -> tuple[np.ndarray, np.ndarray]:
     """Targets of the Fig. 6 path: an arc about joint 1 (:data:`FIG6_ARC`; the radius is in
     units of reach / 5, i.e. 4.3 b for the paper's arm).
 
@@ -1139,7 +1157,9 @@ def _fig6_one(path, arm: Manipulator, *, grid=40, note=""):
     return _save(fig, path)
 
 
-def fig6(path, *, params: str = "text", grid: int = 40, arm: Manipulator | None = None) -> Path:
+def fig6(
+    path: str | Path, *, params: str = "text", grid: int = 40, arm: Manipulator | None = None
+) -> Path:
     """Fig. 6: Delta_1..3 over the reachable (x, y) and along a path, unloaded and loaded.
 
     ``params="text"``: ``arm`` (3 segments; default the paper's text parameters a/b = 1.1,
@@ -1231,9 +1251,9 @@ def _drawer(name: str, arm: Manipulator) -> tuple[Callable[[Path], Path], str]:
 
 
 def make_figures(
-    out_dir,
+    out_dir: str | Path,
     *,
-    which=None,
+    which: Iterable[int | str] | None = None,
     progress: Callable[[Path | str], object] | None = None,
     arm: Manipulator | None = None,
 ) -> list[Path]:
@@ -1352,7 +1372,7 @@ DEMO_DPI = 120
 
 
 def demo_figure(
-    path, arm: Manipulator, runs: Mapping[str, tuple[PathResult, tuple[float, float]]]
+    path: str | Path, arm: Manipulator, runs: Mapping[str, tuple[PathResult, tuple[float, float]]]
 ) -> Path:
     """The ``dualtriangle demo`` figure: the arm moved along a path, one panel per run.
 

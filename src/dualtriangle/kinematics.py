@@ -13,6 +13,7 @@ accepted (kinematics is geometry only).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import _short, as_finite_array, check_magnitude, invalid
 from .manipulator import Manipulator
@@ -70,7 +71,7 @@ def _angles(q):
     return np.cumsum(q, axis=-1)
 
 
-def joint_positions(arm: Manipulator, q) -> np.ndarray:
+def joint_positions(arm: Manipulator, q: ArrayLike) -> np.ndarray:
     """Positions of the n joints.
 
     Parameters
@@ -100,7 +101,7 @@ def joint_positions(arm: Manipulator, q) -> np.ndarray:
     return np.concatenate([P1, P1 + np.cumsum(steps, axis=-2)], axis=-2)
 
 
-def endpoint(arm: Manipulator, q) -> np.ndarray:
+def endpoint(arm: Manipulator, q: ArrayLike) -> np.ndarray:
     """End-point p(q): midpoint of the last distal triangle's base (eq. 6 for n = 3).
 
     ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.
@@ -117,7 +118,7 @@ def endpoint(arm: Manipulator, q) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-def jacobian(arm: Manipulator, q) -> np.ndarray:
+def jacobian(arm: Manipulator, q: ArrayLike) -> np.ndarray:
     """Analytic Jacobian ``dp/dq`` (eq. 9 generalised to n).
 
     ``J[:, i] = sum_{j >= i} l_j (-sin phi_j, cos phi_j)``.
@@ -137,7 +138,7 @@ def jacobian(arm: Manipulator, q) -> np.ndarray:
     return np.stack([cx, cy], axis=-2)
 
 
-def endpoint_hessian(arm: Manipulator, q) -> np.ndarray:
+def endpoint_hessian(arm: Manipulator, q: ArrayLike) -> np.ndarray:
     """Second derivatives of the end-point, ``d^2 p / dq_a dq_b``.
 
     ``= -sum_{j >= max(a, b)} l_j (cos phi_j, sin phi_j)``.
@@ -159,7 +160,7 @@ def endpoint_hessian(arm: Manipulator, q) -> np.ndarray:
     return tail[..., idx]
 
 
-def triangle_corners(arm: Manipulator, q) -> np.ndarray:
+def triangle_corners(arm: Manipulator, q: ArrayLike) -> np.ndarray:
     """Corners of every triangle, for drawing and for the spring lengths.
 
     ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.
@@ -193,7 +194,7 @@ def triangle_corners(arm: Manipulator, q) -> np.ndarray:
     return np.stack([prox, dist], axis=-3)
 
 
-def spring_attachment_points(arm: Manipulator, q) -> np.ndarray:
+def spring_attachment_points(arm: Manipulator, q: ArrayLike) -> np.ndarray:
     """End points of every spring.
 
     ``arm`` and ``q`` (shape (..., n)) as in :func:`joint_positions`.

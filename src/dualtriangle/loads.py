@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import kinematics, segment
 from .errors import MAGNITUDE_RANGE, OK, as_finite_array, check_magnitude, invalid
@@ -103,7 +104,7 @@ def _check_tau(arm: Manipulator, tau) -> None:
 # torques, energy, gradient, Hessian
 
 
-def joint_torques(arm: Manipulator, q, force) -> np.ndarray:
+def joint_torques(arm: Manipulator, q: ArrayLike, force: ArrayLike) -> np.ndarray:
     """Joint torques of an end-point force, ``tau = J(q)^T F`` (Sec. III, step 2).
 
     ``tau_i`` is the moment of F about joint i, CCW positive (the torque F exerts on the
@@ -148,7 +149,9 @@ def _segment_terms(arm: Manipulator, q, rest, *, energy=False, torque=True, stif
     return [_per_segment(fn, arm, q, rest) for flag, fn in wanted if flag]
 
 
-def potential_energy(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> np.ndarray:
+def potential_energy(
+    arm: Manipulator, q: ArrayLike, rest_lengths: ArrayLike, force: ArrayLike = (0.0, 0.0)
+) -> np.ndarray:
     """Total potential ``V(q) = sum_i E_i(q_i) - F . p(q)``.
 
     Parameters
@@ -170,7 +173,9 @@ def potential_energy(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> np.
     return E.sum(axis=-1) - np.sum(F * kinematics.endpoint(arm, q), axis=-1)
 
 
-def potential_gradient(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> np.ndarray:
+def potential_gradient(
+    arm: Manipulator, q: ArrayLike, rest_lengths: ArrayLike, force: ArrayLike = (0.0, 0.0)
+) -> np.ndarray:
     """Gradient of the total potential, ``dV/dq_i = -M_i(q_i) - tau_i``.
 
     Zero exactly at an equilibrium of the loaded chain: every spring torque balances the
@@ -192,7 +197,9 @@ def _gradient(arm, q, rest, F):
     return -M - _torques(arm, q, F)
 
 
-def potential_hessian(arm: Manipulator, q, rest_lengths, force=(0.0, 0.0)) -> np.ndarray:
+def potential_hessian(
+    arm: Manipulator, q: ArrayLike, rest_lengths: ArrayLike, force: ArrayLike = (0.0, 0.0)
+) -> np.ndarray:
     """Hessian of the total potential, ``H = diag(K_i(q_i)) - sum_k F_k d^2 p_k / dq^2``.
 
     ``K_i = -dM_i/dq_i`` is the segment stiffness; the second term is the geometric
@@ -224,7 +231,7 @@ def _load_geometric(arm, q, F):
     return np.sum(F[..., :, None, None] * d2p, axis=-3)
 
 
-def hessian_eigenvalues(H) -> np.ndarray:
+def hessian_eigenvalues(H: ArrayLike) -> np.ndarray:
     """Eigenvalues of symmetric Hessians in ascending order (stable iff the first is > 0).
 
     Parameters
@@ -285,7 +292,7 @@ class ControlInputs:
 _CONTROL_ORDER = ("joint_limits", "singular_control", "nonpositive_rest_length")
 
 
-def control_inputs(arm: Manipulator, q, tau) -> ControlInputs:
+def control_inputs(arm: Manipulator, q: ArrayLike, tau: ArrayLike) -> ControlInputs:
     """Per-segment control law (eq. 4/5 generalised) with ``m_ext = tau_i``.
 
     Parameters
@@ -457,7 +464,7 @@ def _margin_batch(arm: Manipulator, q, F) -> np.ndarray:
     return np.where(zero, np.inf, margin)
 
 
-def load_margin(arm: Manipulator, q, force):
+def load_margin(arm: Manipulator, q: ArrayLike, force: ArrayLike) -> float | np.ndarray | None:
     """Factor by which the end-point force can grow before the chain fails (exact, no bisection).
 
     lambda = 1 is the given load ``F``; the margin is the first lambda > 1 at which, with the

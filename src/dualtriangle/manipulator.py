@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import presets
 from .errors import as_finite_array, check_magnitude, invalid
@@ -122,7 +123,7 @@ class Manipulator:
         """``q = 0``, shape (n,)."""
         return np.zeros(self.n)
 
-    def check_q(self, name: str, q) -> np.ndarray:
+    def check_q(self, name: str, q: ArrayLike) -> np.ndarray:
         """Validate a configuration array of shape ``(..., n)`` (finite, right length)."""
         arr = as_finite_array(name, q)
         if arr.ndim == 0 or arr.shape[-1] != self.n:
@@ -132,6 +133,6 @@ class Manipulator:
             )
         return arr
 
-    def within_limits(self, q) -> np.ndarray:
+    def within_limits(self, q: ArrayLike) -> np.ndarray:
         """``|q_i| < q_lim_i`` for every joint, shape (...)."""
         return np.all(np.abs(np.asarray(q, dtype=float)) < self.joint_limits, axis=-1)

@@ -39,6 +39,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import loads, statics
 from .errors import OK, as_finite_array, check_positive_finite, invalid
@@ -522,7 +523,7 @@ def _control_message(arm, seg_status, q, tau, rest):
 # paths
 
 
-def line_path(p0, p1, n_points: int) -> np.ndarray:
+def line_path(p0: ArrayLike, p1: ArrayLike, n_points: int) -> np.ndarray:
     """``n_points`` equally spaced targets on the segment from p0 to p1, both ends included.
 
     Returns
@@ -538,7 +539,9 @@ def line_path(p0, p1, n_points: int) -> np.ndarray:
     return (1.0 - s) * a + s * b
 
 
-def circle_path(center, radius, n_points: int, *, start_angle: float = 0.0) -> np.ndarray:
+def circle_path(
+    center: ArrayLike, radius: float, n_points: int, *, start_angle: float = 0.0
+) -> np.ndarray:
     """``n_points`` targets around a circle, counter-clockwise from ``start_angle`` (rad).
 
     The path is closed: the last point is the first again (``theta_k = start + 2 pi k /

@@ -11,14 +11,19 @@ Every function checks its input first and raises :class:`~dualtriangle.errors.Du
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
+from numpy.typing import ArrayLike
 
 from . import kinematics
 from .errors import _short, as_finite_array, check_positive_finite, invalid
 from .manipulator import Manipulator
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 __all__ = [
     "SEGMENT_COLORS",
@@ -121,7 +126,9 @@ def segment_color(i: int) -> str:
     return SEGMENT_COLORS[i % len(SEGMENT_COLORS)]
 
 
-def zigzag(p0, p1, *, coils: int = 6, amplitude: float = 0.08, lead: float = 0.15) -> np.ndarray:
+def zigzag(
+    p0: ArrayLike, p1: ArrayLike, *, coils: int = 6, amplitude: float = 0.08, lead: float = 0.15
+) -> np.ndarray:
     """Polyline of a zig-zag spring from ``p0`` to ``p1``.
 
     The first and last points are exactly ``p0`` and ``p1`` (the attachment points), so the
@@ -170,7 +177,9 @@ def zigzag(p0, p1, *, coils: int = 6, amplitude: float = 0.08, lead: float = 0.1
     return p0 + np.outer(s * length, u) + np.outer(side * amp, nrm)
 
 
-def draw_ground(ax, half_height: float, *, depth: float = 0.3, zorder: float = 1.0):
+def draw_ground(
+    ax: Axes, half_height: float, *, depth: float = 0.3, zorder: float = 1.0
+) -> tuple[Rectangle, Line2D]:
     """Hatched ground at ``x = 0`` (the fixed base), spanning ``|y| <= half_height``.
 
     Parameters
@@ -240,9 +249,9 @@ class ManipulatorArtists:
 
 
 def draw_manipulator(
-    ax,
+    ax: Axes,
     arm: Manipulator,
-    q,
+    q: ArrayLike,
     *,
     springs: bool = True,
     label: str | None = None,

@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import OK, as_finite_array, check_magnitude, invalid
 from .kinematics import _wrap, endpoint, jacobian
@@ -149,7 +150,7 @@ def _check_progress(progress):
     return progress
 
 
-def objective_value(objective: str, q, q0) -> np.ndarray:
+def objective_value(objective: str, q: ArrayLike, q0: ArrayLike) -> np.ndarray:
     """The named objective of the joint increments ``dq = q - q0``.
 
     Parameters
@@ -200,7 +201,7 @@ def _jjt_inverse(J):
     return inv, cond
 
 
-def linearized_step(arm: Manipulator, q0, target) -> np.ndarray:
+def linearized_step(arm: Manipulator, q0: ArrayLike, target: ArrayLike) -> np.ndarray:
     """The paper's linearised minimum-norm step, eq. (16), exactly as printed.
 
     ``dq = J^T (J J^T)^-1 dp`` with ``J = J(q0)`` (eq. 9) and ``dp = target - p(q0)``: the
@@ -1044,11 +1045,11 @@ def _fmt(v) -> str:
 
 def ik(
     arm: Manipulator,
-    target,
-    q0=None,
+    target: ArrayLike,
+    q0: ArrayLike | None = None,
     objective: str = "min-norm",
     *,
-    grid_points=None,
+    grid_points: int | None = None,
     progress: Callable[[int, int, int], None] | None = None,
 ) -> IKResult:
     """Inverse kinematics with redundancy resolution from q0 to a target end-point.

@@ -27,6 +27,7 @@ from decimal import Decimal, getcontext, localcontext
 from fractions import Fraction
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from . import presets
@@ -230,7 +231,7 @@ def _exact_constants(a1: float, b1: float, a2: float, b2: float) -> tuple[float,
     return lo, dc
 
 
-def fold_distances(seg: Segment, q) -> np.ndarray:
+def fold_distances(seg: Segment, q: ArrayLike) -> np.ndarray:
     """Distances ``(q_lim - q, q_lim + q)`` of angle q to the two folds, exact geometry.
 
     ``theta_1 = pi - d_1`` and ``theta_2 = pi - d_2``. ``q_lim`` here is the exact joint limit
@@ -308,7 +309,7 @@ def _springs(seg: Segment, q) -> tuple[_Spring, _Spring]:
     return _Spring(d1, dc, cc, np), _Spring(d2, dc, cc, np)
 
 
-def spring_lengths(seg: Segment, q) -> np.ndarray:
+def spring_lengths(seg: Segment, q: ArrayLike) -> np.ndarray:
     """Spring lengths ``(L1, L2)`` at angle q.
 
     Computed as ``L_i^2 = (c1 - c2)^2 + 4 c1 c2 sin^2(d_i / 2)`` with the fold distances
@@ -336,7 +337,7 @@ def _rest(seg: Segment, rest_lengths):
     return r[..., 0], r[..., 1]
 
 
-def rest_lengths_from_delta(seg: Segment, delta) -> np.ndarray:
+def rest_lengths_from_delta(seg: Segment, delta: ArrayLike) -> np.ndarray:
     """Rest lengths ``(L0 - Delta, L0 + Delta)`` for control input Delta (paper Sec. III).
 
     Returns
@@ -347,7 +348,7 @@ def rest_lengths_from_delta(seg: Segment, delta) -> np.ndarray:
     return np.stack([seg.L0 - delta, seg.L0 + delta], axis=-1)
 
 
-def spring_energy(seg: Segment, q, rest_lengths) -> np.ndarray:
+def spring_energy(seg: Segment, q: ArrayLike, rest_lengths: ArrayLike) -> np.ndarray:
     """Elastic energy ``E = k1 (L1 - L1^0)^2 / 2 + k2 (L2 - L2^0)^2 / 2``.
 
     Parameters
@@ -375,7 +376,7 @@ def _stiffness_of(seg: Segment, s1: _Spring, s2: _Spring, r1, r2):
     return seg.k1 * (cc * s1.cosd() + r1 * s1.B()) + seg.k2 * (cc * s2.cosd() + r2 * s2.B())
 
 
-def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
+def torque(seg: Segment, q: ArrayLike, rest_lengths: ArrayLike) -> np.ndarray:
     """Spring torque ``M(q) = M1 + M2`` on the distal triangle (eq. 1), CCW positive.
 
     ``M1 = +k1 (1 - L1^0/L1) c1 c2 sin(theta_1)``,
@@ -396,7 +397,7 @@ def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
     return np.float64(_torque_of(seg, *_springs(seg, q), r1, r2))  # type: ignore[return-value]
 
 
-def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
+def stiffness(seg: Segment, q: ArrayLike, rest_lengths: ArrayLike) -> np.ndarray:
     """Rotational stiffness ``K = -dM/dq = d^2E/dq^2`` (analytic).
 
     ``K = sum_i k_i c1 c2 [L_i^0 c1 c2 sin^2(theta_i) / L_i^3 - (1 - L_i^0/L_i) cos(theta_i)]``,
@@ -417,7 +418,7 @@ def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
     return np.float64(_stiffness_of(seg, *_springs(seg, q), r1, r2))  # type: ignore[return-value]
 
 
-def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
+def torque_delta_derivative(seg: Segment, q: ArrayLike) -> np.ndarray:
     """``dM/dDelta`` at angle q: M is affine in Delta (rest lengths ``L0 -+ Delta``).
 
     ``dM/dDelta = k1 c1 c2 sin(theta_1)/L1 + k2 c1 c2 sin(theta_2)/L2``; for the symmetric
@@ -431,7 +432,7 @@ def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
     return np.float64(seg.k1 * s1.g + seg.k2 * s2.g)  # type: ignore[return-value]
 
 
-def is_singular_control(seg: Segment, dM) -> np.ndarray:
+def is_singular_control(seg: Segment, dM: ArrayLike) -> np.ndarray:
     """Whether ``dM/dDelta`` (:func:`torque_delta_derivative`) is too small for Delta to hold
     the angle: ``|dM| <= SINGULAR_CONTROL_TOL (k1 + k2) max(c1, c2)``, shape of ``dM``.
 
@@ -441,7 +442,7 @@ def is_singular_control(seg: Segment, dM) -> np.ndarray:
     return np.abs(dM) <= SINGULAR_CONTROL_TOL * scale
 
 
-def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
+def stiffness_delta_derivative(seg: Segment, q: ArrayLike) -> np.ndarray:
     """``dK/dDelta = k2 B_2 - k1 B_1`` at angle q (K is affine in Delta too; see :func:`stiffness`).
 
     Returns
@@ -452,7 +453,9 @@ def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
     return np.float64(seg.k2 * s2.B() - seg.k1 * s1.B())  # type: ignore[return-value]
 
 
-def torque_symmetric(q, delta, a: float, b: float, k: float, L0: float) -> np.ndarray:
+def torque_symmetric(
+    q: ArrayLike, delta: float | np.ndarray, a: float, b: float, k: float, L0: float
+) -> np.ndarray:
     """Eq. (3): ``M = 2k[(b^2 - a^2) sin q - L0 b sin(q/2) + Delta a cos(q/2)]``.
 
     The symmetric segment's torque with rest lengths ``L0 -+ Delta``; equal to :func:`torque`.
@@ -465,7 +468,9 @@ def torque_symmetric(q, delta, a: float, b: float, k: float, L0: float) -> np.nd
     )
 
 
-def control_input_symmetric(q, m_ext, a: float, b: float, k: float, L0: float) -> np.ndarray:
+def control_input_symmetric(
+    q: ArrayLike, m_ext: ArrayLike, a: float, b: float, k: float, L0: float
+) -> np.ndarray:
     """Eq. (4)/(5) corrected: the Delta that makes ``M(q) + M_ext = 0`` for the symmetric segment.
 
     ``Delta = [-M_ext/(2k) + L0 b sin(q/2) - (b^2 - a^2) sin q] / (a cos(q/2))``.
@@ -562,7 +567,7 @@ _ZERO_BAND = 16.0
 
 
 def equilibria(
-    seg: Segment, rest_lengths, m_ext: float = 0.0, *, scan_points: int = _SCAN_POINTS
+    seg: Segment, rest_lengths: ArrayLike, m_ext: float = 0.0, *, scan_points: int = _SCAN_POINTS
 ) -> EquilibriaResult:
     """All solutions of ``M(q) + M_ext = 0`` with ``|q| < q_lim``, each with K and stability.
 
@@ -900,7 +905,7 @@ class ControlLawResult:
     message: str
 
 
-def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
+def control_law(seg: Segment, q: ArrayLike, m_ext: ArrayLike = 0.0) -> ControlLawResult:
     """Delta that puts the segment in equilibrium at angle q under external torque M_ext.
 
     M is affine in Delta: ``M(q; Delta) = M(q; 0) + Delta dM/dDelta(q)``, so

@@ -37,6 +37,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.integrate import BDF, LSODA
 from scipy.optimize import brentq
 
@@ -674,8 +675,13 @@ def _falls_to(arm, pot, q_eq, gtol):
 
 
 def simulate(
-    arm: Manipulator, rest_lengths, force=(0.0, 0.0), q_start=None, *, gtol: float = 1e-10
-):
+    arm: Manipulator,
+    rest_lengths: ArrayLike,
+    force: ArrayLike = (0.0, 0.0),
+    q_start: ArrayLike | None = None,
+    *,
+    gtol: float = 1e-10,
+) -> SimulationResult:
     """Release the chain from ``q_start`` and return the equilibrium it settles into.
 
     Parameters
