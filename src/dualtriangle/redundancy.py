@@ -10,9 +10,9 @@ Objectives (paper Sec. III), selected by name:
 
 For n = 3 the first three are solved to the GLOBAL optimum over both inverse-kinematics
 branches and the whole admissible range by array code over the whole batch of targets (see
-:func:`ik` for the method and what it guarantees); n = 1 and n = 2 have at most two solutions
-and are solved in closed form; n >= 4 uses multi-start SLSQP (a local optimum, the best of a
-fixed set of starts).
+:func:`ik` for the method, docs/conventions.md for what it guarantees); n = 1 and n = 2 have
+at most two solutions and are solved in closed form; n >= 4 uses multi-start SLSQP (a local
+optimum, the best of a fixed set of starts).
 
 Admissible means ``|q_i| < q_lim_i`` for every joint (open set). Where the best admissible value
 is only approached at a limit, the returned point lies :data:`LIMIT_MARGIN` = 1e-14 rad inside
@@ -1115,32 +1115,23 @@ def ik(
     into two brackets. All brackets are then refined together by a vectorised ITP method
     (superlinear, never slower than bisection) to the resolution of s. The refined points
     and the best grid points are the candidates; each is an exact closed-form solution, so
-    ``|p(q) - target|`` is at rounding level (about 1e-15 b). The result is the global
-    optimum unless one grid cell holds three roots of one candidate function (or two
-    extrema of it). Values within ``1e-12 (1 + f)`` of the best are ties, broken by branch
-    +1 first, then the smallest q1. The work is array code over the whole batch (the grid
-    in chunks of bounded memory); there is no loop per target.
+    ``|p(q) - target|`` is at rounding level (about 1e-15 b). The work is array code over the
+    whole batch (the grid in chunks of bounded memory); there is no loop per target.
 
-    Accuracy: ``q`` solves the problem exactly for a target within rounding (about 1e-16
-    relative) of the given one. Where the optimum is ill-conditioned this is all that is
-    defined: for a target ``eps = reach - r`` inside the outer boundary the solution curve is a
-    loop of size ~ sqrt(eps), and the relative change of the optimal value per change of the
-    target grows like ~(1 .. 2.5) / sqrt(eps b) (measured on the paper's arm: ~80 / b at
-    eps = 1e-3 b, ~2.5e3 / b at 1e-6 b, ~2e6 / b at 1e-12 b, the reach tolerance). So within
-    about 1e-6 b of the outer boundary the rounding of the target alone (~1e-16 relative)
-    moves the value by 1e-12 relative or more, ~1e-9 at the reach tolerance (measured there:
-    values differing by up to 1e-8 relative from an independent reference, both on the target
-    to 1e-15 b). An optimum on a limit is returned
-    LIMIT_MARGIN inside it, which costs about LIMIT_MARGIN |df/dq_i| (below 1e-12 relative in
-    the tests; more where the curve meets the limit at a fold, q3 -> 0, where it grows like
-    sqrt(LIMIT_MARGIN)).
+    What this guarantees (the global optimum and when it could be missed, ties, accuracy,
+    the ill-conditioned zone near the outer reach, the optimum on a limit) is stated once in
+    ``docs/conventions.md``, "Solver guarantees". ``q`` solves the problem exactly for a
+    target within rounding (about 1e-16 relative) of the given one; near the outer reach the
+    solution curve is a loop of size ~ sqrt(eps) for a target ``eps = reach - r`` inside it,
+    which is why the optimum is ill-conditioned there. An optimum on a limit costs about
+    LIMIT_MARGIN |df/dq_i| (below 1e-12 relative in the tests; more where the curve meets
+    the limit at a fold, q3 -> 0, where it grows like sqrt(LIMIT_MARGIN)).
 
     **n = 1, 2:** closed form (n = 2: the objective picks between the two elbow solutions,
     q2 >= 0 first on ties). **n >= 4:** SLSQP from a fixed set of starts (q0 and bent shapes
     aimed at the target) on the smooth reformulations (sum-abs and max-abs with auxiliary
     variables), polished onto the constraint by Newton steps. It returns the best admissible
-    local optimum of those starts: NOT a certified global optimum, and ``joint_limits`` there
-    means that no start found an admissible solution.
+    local optimum of those starts, not a certified global one (docs/conventions.md).
     """
     if not isinstance(arm, Manipulator):
         raise invalid(f"arm must be a Manipulator, got {arm!r}")

@@ -597,12 +597,10 @@ def equilibria(
     ``|f|`` is smallest (then ``|q|``), e.g. the triple root at the eq. (2) threshold.
     Tangent and merged roots are reported with their (near-zero) stiffness as not stable.
 
-    Guarantee: every root of f in ``[-e, e]`` is reported, each once; the only exceptions
-    are roots not separable from rounding (closer together than ``1e-15 q_lim``, or inside a
-    stretch where f vanishes within rounding throughout), which are reported as one
-    equilibrium, and roots in ``e < |q| < q_lim`` (within ``1e-12 q_lim`` of a limit), which
-    are not searched. (Past 400,000 evaluations the cells left would be treated as
-    unresolved; no case seen comes near: the hardest, near-triple roots, take about 6,300.)
+    What this guarantees (every root in ``[-e, e]``, each once, and the exceptions) is stated
+    once in ``docs/conventions.md``, "Solver guarantees". (Past 400,000 evaluations the cells
+    left would be treated as unresolved; no case seen comes near: the hardest, near-triple
+    roots, take about 6,300.)
 
     Parameters
     ----------
