@@ -39,10 +39,12 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import config as cfg
+from . import presets
 from .errors import OK, DualTriangleError, invalid
 from .segment import (
     control_law,
@@ -52,14 +54,17 @@ from .segment import (
     stiffness,
 )
 
+if TYPE_CHECKING:
+    from .pipeline import PathResult
+
 __all__ = ["build_parser", "main"]
 
 #: Default output folder of ``dualtriangle demo``.
 DEMO_DIR = "dualtriangle-demo"
 #: The paper's example (Sec. III, Fig. 5-6): initial configuration of the demo.
-DEMO_Q0 = (-0.1, 0.1, 0.1)
+DEMO_Q0 = presets.Q0
 #: Load of the demo's loaded run (end-point force, units k b).
-DEMO_FORCE = (0.0, -0.05)
+DEMO_FORCE = presets.FORCE
 #: The demo path ends this fraction of the reach away from joint 1, at 45 degrees.
 DEMO_END_FRACTION = 0.85
 #: Waypoints of a ``path --line`` / ``--circle`` without ``--points``.
@@ -139,7 +144,7 @@ def _int_at_least(lo: int):
     return parse
 
 
-def _common_options() -> argparse.ArgumentParser:
+def _common_options() -> _Parser:
     p = _Parser(add_help=False)
     g = p.add_argument_group("output and configuration")
     g.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
@@ -150,10 +155,10 @@ def _common_options() -> argparse.ArgumentParser:
     )
     s = p.add_argument_group("segment parameters (uniform symmetric arm; lengths in units of b)")
     for flag, default, text in (
-        ("--a", 1.1, "half-base a of each triangle"),
-        ("--b", 1.0, "height b of each triangle"),
-        ("--k", 1.0, "spring stiffness k"),
-        ("--L0", 0.7, "nominal spring rest length L0"),
+        ("--a", presets.A, "half-base a of each triangle"),
+        ("--b", presets.B, "height b of each triangle"),
+        ("--k", presets.K, "spring stiffness k"),
+        ("--L0", presets.L0, "nominal spring rest length L0"),
     ):
         s.add_argument(
             flag,
@@ -421,7 +426,8 @@ def build_parser() -> argparse.ArgumentParser:
         ],
         help="the paper's 3-segment example along a path, unloaded and loaded (start here)",
         description=(
-            "The paper's example (a/b = 1.1, L0/b = 0.7, q0 = (-0.1, 0.1, 0.1)) moved along a "
+            f"The paper's example (a/b = {presets.A / presets.B:g}, "
+            f"L0/b = {presets.L0 / presets.B:g}, q0 = {DEMO_Q0}) moved along a "
             "straight line, from the end-point at q0 to the point at "
             f"{DEMO_END_FRACTION:g} of the reach from joint 1 at 45 degrees, first unloaded, "
             f"then under the end-point force F = ({DEMO_FORCE[0]:g}, {DEMO_FORCE[1]:g}) "
@@ -1188,8 +1194,8 @@ class _CsvRows:
         self.path = path
         self.n = n
         self.count = 0
-        self.fh = None
-        self.writer = None
+        self.fh: io.TextIOWrapper | None = None
+        self.writer: Any = None  # csv.writer(self.fh) once the file is open
 
     def __call__(self, k: int, sol) -> None:  # on_waypoint(k, sol: SolveResult)
         row = self._row(k, sol)
@@ -1234,7 +1240,7 @@ class _CsvRows:
 
 @dataclass
 class _PathRun:
-    result: object  # pipeline.PathResult
+    result: PathResult
     summary: dict
     first_error: tuple[str, str] | None
 
@@ -1376,54 +1382,6 @@ def _demo_path(arm, q0, m: int) -> np.ndarray:
     return line_path(p0, end, m)
 
 
-def _demo_figure(arm, runs: dict, out: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    from .plots import draw_manipulator
-
-    fig, axes = plt.subplots(1, len(runs), figsize=(6.5 * len(runs), 5.2), squeeze=False)
-    for ax, (name, (run, force)) in zip(axes[0], runs.items(), strict=True):
-        res = run.result
-        ok = np.flatnonzero(res.success)
-        picks = (
-            ok[np.linspace(0, len(ok) - 1, min(5, len(ok))).round().astype(int)] if len(ok) else []
-        )
-        for j, i in enumerate(picks):
-            draw_manipulator(
-                ax,
-                arm,
-                res.q[i],
-                alpha=0.35 + 0.65 * (j == len(picks) - 1),
-                springs=j == len(picks) - 1,
-                base=j == 0,
-                label="arm along the path" if j == 0 else None,
-            )
-        ax.plot(res.targets[:, 0], res.targets[:, 1], "k--", lw=1.0, label="path (targets)")
-        if np.hypot(*force) > 0:
-            i = picks[-1] if len(picks) else 0
-            p = res.endpoint[i]
-            scale = 0.8 / max(np.hypot(*force), 1e-300)
-            ax.annotate(
-                "",
-                xy=(p[0] + scale * force[0], p[1] + scale * force[1]),
-                xytext=(p[0], p[1]),
-                arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 2},
-            )
-        ax.set_title(
-            f"{name}: F = ({force[0]:g}, {force[1]:g}), {len(ok)}/{len(res.status)} confirmed"
-        )
-        ax.set_xlabel("x / b")
-        ax.set_ylabel("y / b")
-        ax.legend(loc="lower left", fontsize=8)
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-    fig.tight_layout()
-    path = out / "demo_arm_along_path.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
 def _demo_table(run: _PathRun, n: int) -> list[str]:
     res = run.result
     head = f"  {'#':>3} {'x':>7} {'y':>7}  " + " ".join(
@@ -1477,19 +1435,20 @@ def _cmd_demo(args) -> _Report:
             runs[name] = (run, force)
             files.append(run.summary["file"])
         if not args.no_figures:
-            from .figures import make_figures
+            from .figures import demo_figure, make_figures
 
             stage = "figures"
             print("demo: drawing figures ...", file=sys.stderr, flush=True)
-            files.append(str(_demo_figure(arm, runs, out)))
+            demo_runs = {k: (run.result, force) for k, (run, force) in runs.items()}
+            files.append(str(demo_figure(out / "demo_arm_along_path.png", arm, demo_runs)))
 
-            def progress(item):
+            def figure_written(item):
                 if isinstance(item, str):
                     print(f"demo: figures: {item}", file=sys.stderr, flush=True)
                 else:
                     files.append(str(item))
 
-            make_figures(out, arm=arm, progress=progress)
+            make_figures(out, arm=arm, progress=figure_written)
     except _Interrupted as exc:
         raise _Interrupted(
             f"demo, {stage}: {exc.message}; earlier files kept in {out}",
@@ -1544,8 +1503,9 @@ def _cmd_demo(args) -> _Report:
     if all_ok:
         lines.append("every waypoint confirmed by simulation")
         return _Report({"status": "ok", **extra}, "\n".join(lines))
-    name, (run, _) = next((k, v) for k, v in runs.items() if v[0].first_error is not None)
-    code, message = run.first_error
+    name, code, message = next(
+        (k, *run.first_error) for k, (run, _) in runs.items() if run.first_error is not None
+    )
     return _error_report(code, f"{name} path: {message}", extra=extra, text="\n".join(lines))
 
 

@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import presets
 from .errors import DualTriangleError, check_magnitude, invalid
 from .manipulator import Manipulator
 from .redundancy import OBJECTIVES as _SOLVER_OBJECTIVES
@@ -51,8 +52,15 @@ __all__ = [
     "resolve_segment",
 ]
 
-#: Defaults of the uniform symmetric arm (the paper's example, b = 1, k = 1), shared with the CLI.
-DEFAULTS = {"n_segments": 3, "a": 1.1, "b": 1.0, "k": 1.0, "L0": 0.7}
+#: Defaults of the uniform symmetric arm (the paper's example, :mod:`dualtriangle.presets`),
+#: shared with the CLI.
+DEFAULTS: dict[str, float] = {
+    "n_segments": presets.N_SEGMENTS,
+    "a": presets.A,
+    "b": presets.B,
+    "k": presets.K,
+    "L0": presets.L0,
+}
 
 #: Redundancy-resolution objectives, re-exported for the CLI.
 OBJECTIVES = _SOLVER_OBJECTIVES
@@ -220,7 +228,7 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
     return Config(**out)
 
 
-def load_config(path) -> Config:
+def load_config(path: str | Path) -> Config:
     """Read and validate a TOML configuration file.
 
     Raises
@@ -322,7 +330,9 @@ def resolve_arm(
             check_magnitude(key, merged[key], merged["b"], "b")
         except DualTriangleError as exc:
             raise invalid(f"{names[key]} with {names['b']}: {exc.message}") from None
-    return Manipulator.symmetric(**merged)
+    return Manipulator.symmetric(
+        int(merged["n_segments"]), a=merged["a"], b=merged["b"], k=merged["k"], L0=merged["L0"]
+    )
 
 
 def resolve_segment(
@@ -351,14 +361,16 @@ def resolve_segment(
         return config.segments[i - 1]
     arm = resolve_arm(config, a=a, b=b, k=k, L0=L0)
     if index is not None:
-        n = config.n_segments if config is not None and config.n_segments is not None else None
-        if index < 1 or (n is not None and index > n):
-            limit = f"between 1 and {n}" if n is not None else ">= 1"
+        m = config.n_segments if config is not None and config.n_segments is not None else None
+        if index < 1 or (m is not None and index > m):
+            limit = f"between 1 and {m}" if m is not None else ">= 1"
             raise invalid(f"--segment must be {limit}, got {index}")
     return arm.segments[0]
 
 
-def resolve_q0(config: Config | None, q0, arm: Manipulator, *, flag: str = "--q0"):
+def resolve_q0(
+    config: Config | None, q0: Sequence[float] | None, arm: Manipulator, *, flag: str = "--q0"
+) -> tuple[float, ...] | None:
     """Initial configuration: the flag, else the file's ``q0``, else ``None`` (the solver's default,
     the straight pose). The length must match the arm."""
     if q0 is not None:
@@ -379,7 +391,7 @@ def resolve_q0(config: Config | None, q0, arm: Manipulator, *, flag: str = "--q0
     return None
 
 
-def resolve_force(config: Config | None, force) -> tuple[float, float]:
+def resolve_force(config: Config | None, force: Sequence[float] | None) -> tuple[float, float]:
     """End-point force: the flag, else the file's ``force``, else ``(0, 0)``."""
     if force is not None:
         return (float(force[0]), float(force[1]))

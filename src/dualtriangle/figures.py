@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from . import kinematics
+from . import kinematics, presets
 from .errors import DualTriangleError, invalid
 from .manipulator import Manipulator
 from .segment import (
@@ -30,6 +32,9 @@ from .segment import (
     torque,
 )
 
+if TYPE_CHECKING:
+    from .pipeline import PathResult
+
 __all__ = [
     "CAPTION_ARM",
     "FIGURE_NAMES",
@@ -37,6 +42,7 @@ __all__ = [
     "PAPER_Q0",
     "control_input_maps",
     "control_law_curves",
+    "demo_figure",
     "equilibrium_branches",
     "fig2",
     "fig3",
@@ -53,17 +59,18 @@ __all__ = [
 ]
 
 DPI = 130
-#: The paper's arm (Sec. III): three equal symmetric segments, a/b = 1.1, L0/b = 0.7, b = k = 1.
-PAPER_ARM = Manipulator.symmetric(3, a=1.1, b=1.0, k=1.0, L0=0.7)
+#: The paper's arm (Sec. III): three equal symmetric segments, a/b = 1.1, L0/b = 0.7, b = k = 1
+#: (:func:`dualtriangle.presets.paper_arm`).
+PAPER_ARM = presets.paper_arm()
 #: The printed caption of Fig. 6 gives other parameters than the text: a/b = 1.0, L0/b = 1.0.
-CAPTION_ARM = Manipulator.symmetric(3, a=1.0, b=1.0, k=1.0, L0=1.0)
+CAPTION_ARM = presets.caption_arm()
 #: The paper's initial configuration for Fig. 5 and 6 (rad).
-PAPER_Q0 = (-0.1, 0.1, 0.1)
+PAPER_Q0 = presets.Q0
 #: Fig. 5 target for the paper's arm: far enough from q0 that objectives (a) and (b) pick
 #: visibly different arms (for another arm its offset from joint 1 is scaled by reach / 5b).
 FIG5_TARGET = (5.0, 2.0)
 #: Fig. 6 load: a downward end-point force of 0.05 k b (a small payload).
-FIG6_FORCE = (0.0, -0.05)
+FIG6_FORCE = presets.FORCE
 #: Fig. 6 path: an arc of targets about joint 1, radius (in units of reach / 5, i.e. b for the
 #: paper's arm), polar angles from/to (deg).
 FIG6_ARC = (4.3, -10.0, 105.0)
@@ -243,7 +250,7 @@ def _segment_table(arm: Manipulator) -> str:
 
 def torque_curves(
     a: float, L0_values: Iterable[float], *, b: float = 1.0, k: float = 1.0, n_points: int = 721
-):
+) -> list[dict]:
     """Torque M(q) with equal rest lengths ``L1^0 = L2^0 = L0`` and its equilibria (M_ext = 0).
 
     Parameters
@@ -366,7 +373,9 @@ def _fig2_panel(ax, a, L0_values, *, b=1.0, k=1.0, legend_loc="upper right"):
     ax.grid(alpha=0.3)
 
 
-def equilibrium_branches(a: float, L0_values, *, b: float = 1.0, k: float = 1.0):
+def equilibrium_branches(
+    a: float, L0_values: ArrayLike, *, b: float = 1.0, k: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Equilibria of the unloaded segment with ``L1^0 = L2^0 = L0`` as L0 varies (pitchfork).
 
     Returns
@@ -429,7 +438,14 @@ def _fig2_branches(ax, a, L0_max, marked, *, b=1.0, k=1.0):
     ax.grid(alpha=0.3)
 
 
-def fig2(path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, note: str = "") -> Path:
+def fig2(
+    path: str | Path,
+    *,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    note: str = "",
+) -> Path:
     """Fig. 2: torque-angle curves M(q) and equilibria for L1^0 = L2^0 = L0.
 
     Left: a/b = 0.5 (threshold 1.5b), where monotonic and two-mode curves both occur; right:
@@ -467,7 +483,7 @@ def control_law_curves(
     k: float = 1.0,
     m_ext: float = 0.0,
     n_points: int = 401,
-):
+) -> list[dict]:
     """Control law Delta(q) (eq. 4/5) with the stiffness and sensitivity of the controlled pose.
 
     Returns
@@ -503,7 +519,13 @@ def _masked(y, keep):
 
 
 def fig3(
-    path, *, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7, note: str = ""
+    path: str | Path,
+    *,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    L0: float = presets.L0,
+    note: str = "",
 ) -> Path:
     """Fig. 3: Delta(q), stiffness K and sensitivity dDelta/dq for several L0 (default a/b = 1.1).
 
@@ -589,12 +611,12 @@ def fig4_bent_pose(arm: Manipulator) -> np.ndarray:
 
 
 def fig4(
-    path,
+    path: str | Path,
     *,
-    a: float = 1.1,
-    b: float = 1.0,
-    k: float = 1.0,
-    L0: float = 0.7,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    L0: float = presets.L0,
     arm: Manipulator | None = None,
     note: str = "",
 ) -> Path:
@@ -609,10 +631,10 @@ def fig4(
     from .plots import draw_manipulator, segment_color
 
     if arm is None:
-        arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+        arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
     arm = _check_arm(arm)
     s0 = arm.segments[0]
-    b = s0.b1  # the length unit of the axes
+    b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
     qb = fig4_bent_pose(arm)
     fig = _new_figure((11.8, 5.3))
@@ -699,7 +721,9 @@ def fig4(
 # Fig. 5: redundancy resolution, objectives (a) sum|dq| and (b) max|dq| along the solution set
 
 
-def redundancy_curves(arm: Manipulator, target, q0, *, n_points: int = 4001):
+def redundancy_curves(
+    arm: Manipulator, target: ArrayLike, q0: ArrayLike, *, n_points: int = 4001
+) -> dict:
     """Objectives (a) and (b) along the 1-D solution set, parametrised by q1 (eq. 7).
 
     Every q1 on a dense grid over ``|q1| < q_lim`` and both branches gives q2, q3 in closed form
@@ -715,7 +739,7 @@ def redundancy_curves(arm: Manipulator, target, q0, *, n_points: int = 4001):
     lim = arm.joint_limits
     q1 = np.linspace(-lim[0], lim[0], n_points + 2)[1:-1]
     q0 = np.asarray(q0, dtype=float)
-    out = {"q1": q1}
+    out: dict = {"q1": q1}
     for br in (1, -1):
         q, res = kinematics.ik_given_q1(arm, np.asarray(target, dtype=float), q1, br)
         ok = (res == 0.0) & arm.within_limits(q)
@@ -746,14 +770,14 @@ def fig5_target(arm: Manipulator) -> np.ndarray:
 
 
 def fig5(
-    path,
+    path: str | Path,
     *,
-    a: float = 1.1,
-    b: float = 1.0,
-    k: float = 1.0,
-    L0: float = 0.7,
-    target=None,
-    q0=PAPER_Q0,
+    a: float = presets.A,
+    b: float = presets.B,
+    k: float = presets.K,
+    L0: float = presets.L0,
+    target: ArrayLike | None = None,
+    q0: ArrayLike = PAPER_Q0,
     arm: Manipulator | None = None,
 ) -> Path:
     """Fig. 5: objectives (a) and (b) versus q1, both IK branches, optima; arms drawn.
@@ -764,10 +788,10 @@ def fig5(
     from .plots import draw_manipulator
 
     if arm is None:
-        arm = Manipulator.symmetric(3, a=a, b=b, k=k, L0=L0)
+        arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
     arm = _check_arm(arm)
     _check_three(arm, "fig5")
-    b = arm.segments[0].b1  # the length unit of the axes
+    b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
     target = fig5_target(arm) if target is None else np.asarray(target, dtype=float)
     q0 = np.asarray(q0, dtype=float)
@@ -908,7 +932,13 @@ def fig5(
 # Fig. 6: control inputs against the desired end-point
 
 
-def control_input_maps(arm: Manipulator, targets, *, force=(0.0, 0.0), q0=PAPER_Q0):
+def control_input_maps(
+    arm: Manipulator,
+    targets: ArrayLike,
+    *,
+    force: Sequence[float] | np.ndarray = (0.0, 0.0),
+    q0: Sequence[float] = PAPER_Q0,
+) -> dict:
     """Control inputs Delta_i for every target (the paper's algorithm, Sec. III).
 
     Uses ``pipeline.solve`` (configuration by min-norm redundancy resolution from q0, joint
@@ -940,7 +970,9 @@ def control_input_maps(arm: Manipulator, targets, *, force=(0.0, 0.0), q0=PAPER_
     }
 
 
-def reachable_box(arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.15):
+def reachable_box(
+    arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.15
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """Bounding box of the end-point over a grid of admissible configurations (for map axes).
 
     Returns
@@ -956,7 +988,7 @@ def reachable_box(arm: Manipulator, *, n_per_joint: int = 25, margin: float = 0.
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
 
 
-def fig6_path(arm: Manipulator, n_points: int = 61):
+def fig6_path(arm: Manipulator, n_points: int = 61) -> tuple[np.ndarray, np.ndarray]:
     """Targets of the Fig. 6 path: an arc about joint 1 (:data:`FIG6_ARC`; the radius is in
     units of reach / 5, i.e. 4.3 b for the paper's arm).
 
@@ -989,7 +1021,7 @@ def _fig6_one(path, arm: Manipulator, *, grid=40, note=""):
 
     from .plots import draw_manipulator
 
-    b, k = arm.segments[0].b1, arm.segments[0].k1  # units of length and of force (k b)
+    b, k = arm.length_scale, arm.stiffness_scale  # units of length and of force (k b)
     (x0, x1), (y0, y1) = reachable_box(arm)
     X, Y = np.meshgrid(np.linspace(x0, x1, grid), np.linspace(y0, y1, grid))
     T = np.stack([X.ravel(), Y.ravel()], axis=-1)
@@ -1125,7 +1157,9 @@ def _fig6_one(path, arm: Manipulator, *, grid=40, note=""):
     return _save(fig, path)
 
 
-def fig6(path, *, params: str = "text", grid: int = 40, arm: Manipulator | None = None) -> Path:
+def fig6(
+    path: str | Path, *, params: str = "text", grid: int = 40, arm: Manipulator | None = None
+) -> Path:
     """Fig. 6: Delta_1..3 over the reachable (x, y) and along a path, unloaded and loaded.
 
     ``params="text"``: ``arm`` (3 segments; default the paper's text parameters a/b = 1.1,
@@ -1217,9 +1251,9 @@ def _drawer(name: str, arm: Manipulator) -> tuple[Callable[[Path], Path], str]:
 
 
 def make_figures(
-    out_dir,
+    out_dir: str | Path,
     *,
-    which=None,
+    which: Iterable[int | str] | None = None,
     progress: Callable[[Path | str], object] | None = None,
     arm: Manipulator | None = None,
 ) -> list[Path]:
@@ -1331,3 +1365,64 @@ def make_figures(
         if progress is not None:
             progress(path)
     return written
+
+
+#: Resolution of :func:`demo_figure`'s PNG.
+DEMO_DPI = 120
+
+
+def demo_figure(
+    path: str | Path, arm: Manipulator, runs: Mapping[str, tuple[PathResult, tuple[float, float]]]
+) -> Path:
+    """The ``dualtriangle demo`` figure: the arm moved along a path, one panel per run.
+
+    ``runs`` maps a run's name (the panel title) to its :class:`~dualtriangle.pipeline.PathResult`
+    and the end-point force it was solved under. Each panel draws the arm at up to five
+    confirmed waypoints spread along the path (the last with its springs), the path of
+    targets, the force as an arrow at the last drawn end-point (when it is not zero), and says
+    how many waypoints were confirmed. Writes one PNG to ``path`` and returns it.
+    """
+    from matplotlib.figure import Figure
+
+    from .plots import draw_manipulator
+
+    fig = Figure(figsize=(6.5 * len(runs), 5.2))
+    axes = fig.subplots(1, len(runs), squeeze=False)
+    for ax, (name, (res, force)) in zip(axes[0], runs.items(), strict=True):
+        ok = np.flatnonzero(res.success)
+        picks = (
+            ok[np.linspace(0, len(ok) - 1, min(5, len(ok))).round().astype(int)] if len(ok) else []
+        )
+        for j, i in enumerate(picks):
+            draw_manipulator(
+                ax,
+                arm,
+                res.q[i],
+                alpha=0.35 + 0.65 * (j == len(picks) - 1),
+                springs=j == len(picks) - 1,
+                base=j == 0,
+                label="arm along the path" if j == 0 else None,
+            )
+        ax.plot(res.targets[:, 0], res.targets[:, 1], "k--", lw=1.0, label="path (targets)")
+        if np.hypot(*force) > 0:
+            i = picks[-1] if len(picks) else 0
+            p = res.endpoint[i]
+            scale = 0.8 / max(np.hypot(*force), 1e-300)
+            ax.annotate(
+                "",
+                xy=(p[0] + scale * force[0], p[1] + scale * force[1]),
+                xytext=(p[0], p[1]),
+                arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 2},
+            )
+        ax.set_title(
+            f"{name}: F = ({force[0]:g}, {force[1]:g}), {len(ok)}/{len(res.status)} confirmed"
+        )
+        ax.set_xlabel("x / b")
+        ax.set_ylabel("y / b")
+        ax.legend(loc="lower left", fontsize=8)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=DEMO_DPI, format="png")
+    return path

@@ -5,7 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from . import presets
 from .errors import as_finite_array, check_magnitude, invalid
 from .segment import Segment
 
@@ -48,9 +50,15 @@ class Manipulator:
 
     @classmethod
     def symmetric(
-        cls, n_segments: int = 3, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7
+        cls,
+        n_segments: int = presets.N_SEGMENTS,
+        a: float = presets.A,
+        b: float = presets.B,
+        k: float = presets.K,
+        L0: float = presets.L0,
     ) -> Manipulator:
-        """``n_segments`` equal symmetric segments (the paper's arm for n = 3 and defaults)."""
+        """``n_segments`` equal symmetric segments (the paper's arm for the defaults,
+        :mod:`dualtriangle.presets`)."""
         if (
             isinstance(n_segments, bool)
             or not isinstance(n_segments, (int, np.integer))
@@ -115,7 +123,7 @@ class Manipulator:
         """``q = 0``, shape (n,)."""
         return np.zeros(self.n)
 
-    def check_q(self, name: str, q) -> np.ndarray:
+    def check_q(self, name: str, q: ArrayLike) -> np.ndarray:
         """Validate a configuration array of shape ``(..., n)`` (finite, right length)."""
         arr = as_finite_array(name, q)
         if arr.ndim == 0 or arr.shape[-1] != self.n:
@@ -125,6 +133,6 @@ class Manipulator:
             )
         return arr
 
-    def within_limits(self, q) -> np.ndarray:
+    def within_limits(self, q: ArrayLike) -> np.ndarray:
         """``|q_i| < q_lim_i`` for every joint, shape (...)."""
         return np.all(np.abs(np.asarray(q, dtype=float)) < self.joint_limits, axis=-1)

@@ -38,6 +38,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import loads, messages, statics
 from .errors import (
@@ -302,11 +303,11 @@ def solve(
 
     # q0 within the limits
     if not bool(arm.within_limits(q0)):
-        i = int(np.argmax(np.abs(q0) >= arm.joint_limits))
+        at = int(np.argmax(np.abs(q0) >= arm.joint_limits))
         fail(
             np.ones(N, dtype=bool),
             "joint_limits",
-            messages.start_beyond_joint_limit(f"q0[{i}]", q0[i], arm.joint_limits[i]),
+            messages.start_beyond_joint_limit(f"q0[{at}]", q0[at], arm.joint_limits[at]),
         )
 
     ok = status == OK
@@ -394,7 +395,7 @@ def solve(
 
     # simulation check, released from q0 with the computed rest lengths and force
     if simulate and np.any(ok):
-        b = arm.segments[0].b1
+        b = arm.length_scale
         # the reference is the target, or for the linearised step where that step lands
         ref = p if objective == "linearized" else T
         for i in np.flatnonzero(ok):
@@ -535,7 +536,7 @@ def _control_message(arm, seg_status, q, tau, rest):
 # paths
 
 
-def line_path(p0, p1, n_points: int) -> np.ndarray:
+def line_path(p0: ArrayLike, p1: ArrayLike, n_points: int) -> np.ndarray:
     """``n_points`` equally spaced targets on the segment from p0 to p1, both ends included.
 
     Returns
@@ -551,7 +552,9 @@ def line_path(p0, p1, n_points: int) -> np.ndarray:
     return (1.0 - s) * a + s * b
 
 
-def circle_path(center, radius, n_points: int, *, start_angle: float = 0.0) -> np.ndarray:
+def circle_path(
+    center: ArrayLike, radius: float, n_points: int, *, start_angle: float = 0.0
+) -> np.ndarray:
     """``n_points`` targets around a circle, counter-clockwise from ``start_angle`` (rad).
 
     The path is closed: the last point is the first again (``theta_k = start + 2 pi k /

@@ -10,9 +10,9 @@ Objectives (paper Sec. III), selected by name:
 
 For n = 3 the first three are solved to the GLOBAL optimum over both inverse-kinematics
 branches and the whole admissible range by array code over the whole batch of targets (see
-:func:`ik` for the method and what it guarantees); n = 1 and n = 2 have at most two solutions
-and are solved in closed form; n >= 4 uses multi-start SLSQP (a local optimum, the best of a
-fixed set of starts).
+:func:`ik` for the method, docs/conventions.md for what it guarantees); n = 1 and n = 2 have
+at most two solutions and are solved in closed form; n >= 4 uses multi-start SLSQP (a local
+optimum, the best of a fixed set of starts).
 
 Admissible means ``|q_i| < q_lim_i`` for every joint (open set). Where the best admissible value
 is only approached at a limit, the returned point lies :data:`LIMIT_MARGIN` = 1e-14 rad inside
@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import messages
 from .errors import OK, Status, as_finite_array, check_magnitude, invalid, status_array
@@ -108,10 +109,10 @@ class IKResult:
 
     q: np.ndarray
     objective: str
-    objective_value: np.ndarray
+    objective_value: np.ndarray | float
     endpoint: np.ndarray
     target_error: np.ndarray | float
-    branch: np.ndarray
+    branch: np.ndarray | int
     success: np.ndarray | bool
     status: np.ndarray | Status
     message: np.ndarray | str
@@ -154,7 +155,7 @@ def _check_progress(progress):
     return progress
 
 
-def objective_value(objective: str, q, q0) -> np.ndarray:
+def objective_value(objective: str, q: ArrayLike, q0: ArrayLike) -> np.ndarray:
     """The named objective of the joint increments ``dq = q - q0``.
 
     Parameters
@@ -191,11 +192,6 @@ def workspace_radii(arm: Manipulator) -> tuple[float, float]:
     return max(0.0, 2.0 * float(l.max()) - total), total
 
 
-def _length_scale(arm: Manipulator) -> float:
-    """The unit b of the tolerances: the largest triangle height of the chain."""
-    return max(max(s.b1, s.b2) for s in arm.segments)
-
-
 def _jjt_inverse(J):
     """``(J J^T)^-1`` of 2 x n Jacobians and ``cond(J J^T)``, shape (..., 2, 2) and (...)."""
     A = J @ np.swapaxes(J, -1, -2)
@@ -210,7 +206,7 @@ def _jjt_inverse(J):
     return inv, cond
 
 
-def linearized_step(arm: Manipulator, q0, target) -> np.ndarray:
+def linearized_step(arm: Manipulator, q0: ArrayLike, target: ArrayLike) -> np.ndarray:
     """The paper's linearised minimum-norm step, eq. (16), exactly as printed.
 
     ``dq = J^T (J J^T)^-1 dp`` with ``J = J(q0)`` (eq. 9) and ``dp = target - p(q0)``: the
@@ -304,7 +300,7 @@ def _n3_pieces(arm: Manipulator, T) -> _Pieces:
     x = T[:, 0] - arm.base_offset
     y = T[:, 1]
     r = np.hypot(x, y)
-    tiny = r <= 1e-150 * _length_scale(arm)
+    tiny = r <= 1e-150 * arm.length_scale
     psi = np.where(tiny, 0.0, np.arctan2(y, x))
     s = l2 + l3
     rs = np.where(tiny, 1.0, r)
@@ -328,7 +324,7 @@ def _n3_pieces(arm: Manipulator, T) -> _Pieces:
     cuf = np.where(fold, np.cos(alpha_hi), -1.0)
     suf_pos = np.where(fold, np.sin(alpha_hi), 0.0)
 
-    cols = {k: [] for k in ("ok", "estart", "sigma", "length", "suf", "q1f")}
+    cols: dict[str, list] = {k: [] for k in ("ok", "estart", "sigma", "length", "suf", "q1f")}
     arc_ok = alpha3 <= alpha_hi
     for sgn in (1.0, -1.0):
         # arc sgn * u in [alpha3, alpha_hi]; the fold (or u = +-pi) at u_f = sgn * alpha_hi
@@ -1054,11 +1050,11 @@ def _fmt(v) -> str:
 
 def ik(
     arm: Manipulator,
-    target,
-    q0=None,
+    target: ArrayLike,
+    q0: ArrayLike | None = None,
     objective: str = "min-norm",
     *,
-    grid_points=None,
+    grid_points: int | None = None,
     progress: Callable[[int, int, int], None] | None = None,
 ) -> IKResult:
     """Inverse kinematics with redundancy resolution from q0 to a target end-point.
@@ -1124,32 +1120,23 @@ def ik(
     into two brackets. All brackets are then refined together by a vectorised ITP method
     (superlinear, never slower than bisection) to the resolution of s. The refined points
     and the best grid points are the candidates; each is an exact closed-form solution, so
-    ``|p(q) - target|`` is at rounding level (about 1e-15 b). The result is the global
-    optimum unless one grid cell holds three roots of one candidate function (or two
-    extrema of it). Values within ``1e-12 (1 + f)`` of the best are ties, broken by branch
-    +1 first, then the smallest q1. The work is array code over the whole batch (the grid
-    in chunks of bounded memory); there is no loop per target.
+    ``|p(q) - target|`` is at rounding level (about 1e-15 b). The work is array code over the
+    whole batch (the grid in chunks of bounded memory); there is no loop per target.
 
-    Accuracy: ``q`` solves the problem exactly for a target within rounding (about 1e-16
-    relative) of the given one. Where the optimum is ill-conditioned this is all that is
-    defined: for a target ``eps = reach - r`` inside the outer boundary the solution curve is a
-    loop of size ~ sqrt(eps), and the relative change of the optimal value per change of the
-    target grows like ~(1 .. 2.5) / sqrt(eps b) (measured on the paper's arm: ~80 / b at
-    eps = 1e-3 b, ~2.5e3 / b at 1e-6 b, ~2e6 / b at 1e-12 b, the reach tolerance). So within
-    about 1e-6 b of the outer boundary the rounding of the target alone (~1e-16 relative)
-    moves the value by 1e-12 relative or more, ~1e-9 at the reach tolerance (measured there:
-    values differing by up to 1e-8 relative from an independent reference, both on the target
-    to 1e-15 b). An optimum on a limit is returned
-    LIMIT_MARGIN inside it, which costs about LIMIT_MARGIN |df/dq_i| (below 1e-12 relative in
-    the tests; more where the curve meets the limit at a fold, q3 -> 0, where it grows like
-    sqrt(LIMIT_MARGIN)).
+    What this guarantees (the global optimum and when it could be missed, ties, accuracy,
+    the ill-conditioned zone near the outer reach, the optimum on a limit) is stated once in
+    ``docs/conventions.md``, "Solver guarantees". ``q`` solves the problem exactly for a
+    target within rounding (about 1e-16 relative) of the given one; near the outer reach the
+    solution curve is a loop of size ~ sqrt(eps) for a target ``eps = reach - r`` inside it,
+    which is why the optimum is ill-conditioned there. An optimum on a limit costs about
+    LIMIT_MARGIN |df/dq_i| (below 1e-12 relative in the tests; more where the curve meets
+    the limit at a fold, q3 -> 0, where it grows like sqrt(LIMIT_MARGIN)).
 
     **n = 1, 2:** closed form (n = 2: the objective picks between the two elbow solutions,
     q2 >= 0 first on ties). **n >= 4:** SLSQP from a fixed set of starts (q0 and bent shapes
     aimed at the target) on the smooth reformulations (sum-abs and max-abs with auxiliary
     variables), polished onto the constraint by Newton steps. It returns the best admissible
-    local optimum of those starts: NOT a certified global optimum, and ``joint_limits`` there
-    means that no start found an admissible solution.
+    local optimum of those starts, not a certified global one (docs/conventions.md).
     """
     if not isinstance(arm, Manipulator):
         raise invalid(f"arm must be a Manipulator, got {arm!r}")
@@ -1184,7 +1171,7 @@ def ik(
             )
 
     N = len(T)
-    tol = REACH_TOL * _length_scale(arm)
+    tol = REACH_TOL * arm.length_scale
     q = np.full((N, n), np.nan)
     f = np.full(N, np.nan)
     status = np.full(N, OK, dtype=object)

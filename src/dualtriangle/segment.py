@@ -27,9 +27,10 @@ from decimal import Decimal, getcontext, localcontext
 from fractions import Fraction
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
-from . import messages
+from . import messages, presets
 from .errors import (
     OK,
     Status,
@@ -49,6 +50,7 @@ __all__ = [
     "control_law",
     "equilibria",
     "fold_distances",
+    "is_singular_control",
     "monotonicity_threshold",
     "rest_lengths_from_delta",
     "satisfies_monotonicity",
@@ -60,6 +62,10 @@ __all__ = [
     "torque_delta_derivative",
     "torque_symmetric",
 ]
+
+#: Control is singular (``singular_control``: Delta cannot hold the angle) where
+#: ``|dM/dDelta| <= SINGULAR_CONTROL_TOL (k1 + k2) max(c1, c2)`` (:func:`is_singular_control`).
+SINGULAR_CONTROL_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -97,10 +103,17 @@ class Segment:
         check_magnitude("k2", self.k2, self.k1, "k1")
 
     @classmethod
-    def symmetric(cls, a: float = 1.1, b: float = 1.0, k: float = 1.0, L0: float = 0.7) -> Segment:
+    def symmetric(
+        cls,
+        a: float = presets.A,
+        b: float = presets.B,
+        k: float = presets.K,
+        L0: float = presets.L0,
+    ) -> Segment:
         """The paper's symmetric segment: a1 = a2 = a, b1 = b2 = b, k1 = k2 = k.
 
-        Defaults are the paper's example a/b = 1.1, L0/b = 0.7 with b = 1, k = 1.
+        Defaults are the paper's example (:mod:`dualtriangle.presets`: a/b = 1.1, L0/b = 0.7
+        with b = 1, k = 1).
         """
         for name, value in (("a", a), ("b", b), ("k", k), ("L0", L0)):
             check_positive_finite(name, value)
@@ -226,7 +239,7 @@ def _exact_constants(a1: float, b1: float, a2: float, b2: float) -> tuple[float,
     return lo, dc
 
 
-def fold_distances(seg: Segment, q) -> np.ndarray:
+def fold_distances(seg: Segment, q: ArrayLike) -> np.ndarray:
     """Distances ``(q_lim - q, q_lim + q)`` of angle q to the two folds, exact geometry.
 
     ``theta_1 = pi - d_1`` and ``theta_2 = pi - d_2``. ``q_lim`` here is the exact joint limit
@@ -304,7 +317,7 @@ def _springs(seg: Segment, q) -> tuple[_Spring, _Spring]:
     return _Spring(d1, dc, cc, np), _Spring(d2, dc, cc, np)
 
 
-def spring_lengths(seg: Segment, q) -> np.ndarray:
+def spring_lengths(seg: Segment, q: ArrayLike) -> np.ndarray:
     """Spring lengths ``(L1, L2)`` at angle q.
 
     Computed as ``L_i^2 = (c1 - c2)^2 + 4 c1 c2 sin^2(d_i / 2)`` with the fold distances
@@ -332,7 +345,7 @@ def _rest(seg: Segment, rest_lengths):
     return r[..., 0], r[..., 1]
 
 
-def rest_lengths_from_delta(seg: Segment, delta) -> np.ndarray:
+def rest_lengths_from_delta(seg: Segment, delta: ArrayLike) -> np.ndarray:
     """Rest lengths ``(L0 - Delta, L0 + Delta)`` for control input Delta (paper Sec. III).
 
     Returns
@@ -343,7 +356,7 @@ def rest_lengths_from_delta(seg: Segment, delta) -> np.ndarray:
     return np.stack([seg.L0 - delta, seg.L0 + delta], axis=-1)
 
 
-def spring_energy(seg: Segment, q, rest_lengths) -> np.ndarray:
+def spring_energy(seg: Segment, q: ArrayLike, rest_lengths: ArrayLike) -> np.ndarray:
     """Elastic energy ``E = k1 (L1 - L1^0)^2 / 2 + k2 (L2 - L2^0)^2 / 2``.
 
     Parameters
@@ -371,7 +384,7 @@ def _stiffness_of(seg: Segment, s1: _Spring, s2: _Spring, r1, r2):
     return seg.k1 * (cc * s1.cosd() + r1 * s1.B()) + seg.k2 * (cc * s2.cosd() + r2 * s2.B())
 
 
-def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
+def torque(seg: Segment, q: ArrayLike, rest_lengths: ArrayLike) -> np.ndarray:
     """Spring torque ``M(q) = M1 + M2`` on the distal triangle (eq. 1), CCW positive.
 
     ``M1 = +k1 (1 - L1^0/L1) c1 c2 sin(theta_1)``,
@@ -389,10 +402,10 @@ def torque(seg: Segment, q, rest_lengths) -> np.ndarray:
     M : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    return np.float64(_torque_of(seg, *_springs(seg, q), r1, r2))
+    return np.float64(_torque_of(seg, *_springs(seg, q), r1, r2))  # type: ignore[return-value]
 
 
-def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
+def stiffness(seg: Segment, q: ArrayLike, rest_lengths: ArrayLike) -> np.ndarray:
     """Rotational stiffness ``K = -dM/dq = d^2E/dq^2`` (analytic).
 
     ``K = sum_i k_i c1 c2 [L_i^0 c1 c2 sin^2(theta_i) / L_i^3 - (1 - L_i^0/L_i) cos(theta_i)]``,
@@ -410,10 +423,10 @@ def stiffness(seg: Segment, q, rest_lengths) -> np.ndarray:
     K : ndarray, shape (...)
     """
     r1, r2 = _rest(seg, rest_lengths)
-    return np.float64(_stiffness_of(seg, *_springs(seg, q), r1, r2))
+    return np.float64(_stiffness_of(seg, *_springs(seg, q), r1, r2))  # type: ignore[return-value]
 
 
-def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
+def torque_delta_derivative(seg: Segment, q: ArrayLike) -> np.ndarray:
     """``dM/dDelta`` at angle q: M is affine in Delta (rest lengths ``L0 -+ Delta``).
 
     ``dM/dDelta = k1 c1 c2 sin(theta_1)/L1 + k2 c1 c2 sin(theta_2)/L2``; for the symmetric
@@ -424,10 +437,20 @@ def torque_delta_derivative(seg: Segment, q) -> np.ndarray:
     dM_dDelta : ndarray, shape (...)
     """
     s1, s2 = _springs(seg, q)
-    return np.float64(seg.k1 * s1.g + seg.k2 * s2.g)
+    return np.float64(seg.k1 * s1.g + seg.k2 * s2.g)  # type: ignore[return-value]
 
 
-def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
+def is_singular_control(seg: Segment, dM: ArrayLike) -> np.ndarray:
+    """Whether ``dM/dDelta`` (:func:`torque_delta_derivative`) is too small for Delta to hold
+    the angle: ``|dM| <= SINGULAR_CONTROL_TOL (k1 + k2) max(c1, c2)``, shape of ``dM``.
+
+    The one threshold of ``singular_control``, used by :func:`control_law` and the load margin.
+    """
+    scale = (seg.k1 + seg.k2) * max(seg.c1, seg.c2)
+    return np.abs(dM) <= SINGULAR_CONTROL_TOL * scale
+
+
+def stiffness_delta_derivative(seg: Segment, q: ArrayLike) -> np.ndarray:
     """``dK/dDelta = k2 B_2 - k1 B_1`` at angle q (K is affine in Delta too; see :func:`stiffness`).
 
     Returns
@@ -435,10 +458,12 @@ def stiffness_delta_derivative(seg: Segment, q) -> np.ndarray:
     dK_dDelta : ndarray, shape (...)
     """
     s1, s2 = _springs(seg, q)
-    return np.float64(seg.k2 * s2.B() - seg.k1 * s1.B())
+    return np.float64(seg.k2 * s2.B() - seg.k1 * s1.B())  # type: ignore[return-value]
 
 
-def torque_symmetric(q, delta, a: float, b: float, k: float, L0: float) -> np.ndarray:
+def torque_symmetric(
+    q: ArrayLike, delta: float | np.ndarray, a: float, b: float, k: float, L0: float
+) -> np.ndarray:
     """Eq. (3): ``M = 2k[(b^2 - a^2) sin q - L0 b sin(q/2) + Delta a cos(q/2)]``.
 
     The symmetric segment's torque with rest lengths ``L0 -+ Delta``; equal to :func:`torque`.
@@ -451,7 +476,9 @@ def torque_symmetric(q, delta, a: float, b: float, k: float, L0: float) -> np.nd
     )
 
 
-def control_input_symmetric(q, m_ext, a: float, b: float, k: float, L0: float) -> np.ndarray:
+def control_input_symmetric(
+    q: ArrayLike, m_ext: ArrayLike, a: float, b: float, k: float, L0: float
+) -> np.ndarray:
     """Eq. (4)/(5) corrected: the Delta that makes ``M(q) + M_ext = 0`` for the symmetric segment.
 
     ``Delta = [-M_ext/(2k) + L0 b sin(q/2) - (b^2 - a^2) sin q] / (a cos(q/2))``.
@@ -548,7 +575,7 @@ _ZERO_BAND = 16.0
 
 
 def equilibria(
-    seg: Segment, rest_lengths, m_ext: float = 0.0, *, scan_points: int = _SCAN_POINTS
+    seg: Segment, rest_lengths: ArrayLike, m_ext: float = 0.0, *, scan_points: int = _SCAN_POINTS
 ) -> EquilibriaResult:
     """All solutions of ``M(q) + M_ext = 0`` with ``|q| < q_lim``, each with K and stability.
 
@@ -578,12 +605,10 @@ def equilibria(
     ``|f|`` is smallest (then ``|q|``), e.g. the triple root at the eq. (2) threshold.
     Tangent and merged roots are reported with their (near-zero) stiffness as not stable.
 
-    Guarantee: every root of f in ``[-e, e]`` is reported, each once; the only exceptions
-    are roots not separable from rounding (closer together than ``1e-15 q_lim``, or inside a
-    stretch where f vanishes within rounding throughout), which are reported as one
-    equilibrium, and roots in ``e < |q| < q_lim`` (within ``1e-12 q_lim`` of a limit), which
-    are not searched. (Past 400,000 evaluations the cells left would be treated as
-    unresolved; no case seen comes near: the hardest, near-triple roots, take about 6,300.)
+    What this guarantees (every root in ``[-e, e]``, each once, and the exceptions) is stated
+    once in ``docs/conventions.md``, "Solver guarantees". (Past 400,000 evaluations the cells
+    left would be treated as unresolved; no case seen comes near: the hardest, near-triple
+    roots, take about 6,300.)
 
     Parameters
     ----------
@@ -893,7 +918,7 @@ class ControlLawResult:
     summary: str
 
 
-def control_law(seg: Segment, q, m_ext=0.0) -> ControlLawResult:
+def control_law(seg: Segment, q: ArrayLike, m_ext: ArrayLike = 0.0) -> ControlLawResult:
     """Delta that puts the segment in equilibrium at angle q under external torque M_ext.
 
     M is affine in Delta: ``M(q; Delta) = M(q; 0) + Delta dM/dDelta(q)``, so
@@ -939,8 +964,7 @@ def _control_law(seg: Segment, q, m_ext, *, judge_stability: bool = True) -> Con
 
     dM = torque_delta_derivative(seg, qs)
     M0 = torque(seg, qs, rest_lengths_from_delta(seg, np.zeros_like(qs)))
-    scale = (seg.k1 + seg.k2) * max(seg.c1, seg.c2)
-    singular = (np.abs(dM) <= 1e-12 * scale) & ~beyond
+    singular = is_singular_control(seg, dM) & ~beyond
     dM_safe = np.where(singular, 1.0, dM)
     delta = -(m_ext + M0) / dM_safe
     rest = rest_lengths_from_delta(seg, delta)
