@@ -253,7 +253,7 @@ def test_control_law_loaded_straight_pose_needs_nonzero_delta():
     # the paper: under load the symmetric configuration q = 0 needs Delta = -M_ext / (2 k a)
     res = sg.control_law(PAPER, 0.0, 0.22)
     assert float(res.delta) == pytest.approx(-0.22 / (2 * 1.0 * 1.1))
-    # a scalar request gives Python scalars (docs/results.md)
+    # a scalar request gives Python scalars (docs/conventions.md, "Results")
     assert isinstance(res.delta, float) and isinstance(res.success, bool)
 
 

@@ -99,7 +99,8 @@ class SolveResult:
     A single target gives 1-D arrays / scalars (floats, ``status`` a :class:`Status`,
     ``success`` and ``stable`` bools, ``message`` a str); a batch of N targets gives arrays with
     a leading N axis (``status`` and ``message`` object arrays, ``success`` a bool array). Numbers
-    that a failed target does not have are NaN, and its ``status`` says why (docs/results.md).
+    that a failed target does not have are NaN, and its ``status`` says why
+    (docs/conventions.md, "Results").
 
     Attributes
     ----------

@@ -74,7 +74,7 @@ class IKResult:
     For a single target (shape (2,)) the fields are scalars / 1-D arrays (``status`` a
     :class:`Status`, ``success`` a bool, ``message`` a str, ``objective_value`` a float,
     ``branch`` an int); for a batch (..., 2) they carry the batch axes (``status`` and
-    ``message`` object arrays). See docs/results.md.
+    ``message`` object arrays). See docs/conventions.md, "Results".
 
     Attributes
     ----------

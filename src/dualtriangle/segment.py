@@ -871,7 +871,7 @@ class ControlLawResult:
     A scalar request (``q`` and ``m_ext`` scalars) gives Python scalars (floats, ``stable`` and
     ``success`` bools, ``status`` a :class:`Status`, ``message`` a str) and ``rest_lengths`` of
     shape (2,); otherwise every field has the broadcast shape of ``q`` and ``m_ext``
-    (``status`` and ``message`` object arrays). See docs/results.md.
+    (``status`` and ``message`` object arrays). See docs/conventions.md, "Results".
 
     Attributes
     ----------

@@ -138,7 +138,8 @@ def normalise(name: str, value):
 def field(result, name: str):
     """The field ``name`` of a result in the representation the fixture was recorded in.
 
-    The result convention of issue 8 (docs/results.md) renamed two things, mapped back here:
+    The result convention of issue 8 (docs/conventions.md, "Results") renamed two things,
+    mapped back here:
     ``message`` of ``SolveResult`` and ``IKResult`` was one text per result (for a batch the
     first failure), now the per-element ``message`` and that text is ``summary``;
     ``PathResult.messages`` is now ``PathResult.message`` and ``PathResult.message`` is
