@@ -1,7 +1,7 @@
-"""The result convention (docs/conventions.md, "Results"): scalars for a single input, arrays
-of the batch
-shape for a batch, ``status`` a ``Status``, one ``message`` per element plus ``summary``, NaN
-for absent floats; and one wording per failure code (``dualtriangle.messages``)."""
+"""The result convention (docs/conventions.md, "Results"): scalars for a single input,
+arrays of the batch shape for a batch, ``status`` a ``Status``, one ``message`` per element
+plus ``summary``, NaN for absent floats; and one wording per failure code
+(``dualtriangle.messages``)."""
 
 import math
 
