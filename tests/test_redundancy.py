@@ -618,3 +618,34 @@ def test_objective_value_by_hand():
     assert rd.objective_value("linearized", q, q0)[0] == pytest.approx(0.25)
     with pytest.raises(DualTriangleError):
         rd.objective_value("l2", q, q0)
+
+
+def test_itp_refine_makes_progress_on_brackets_a_few_ulps_wide():
+    # The solver refines its curve parameter s to eps = 2^-54, where for s in [0.5, 1) an ulp is
+    # 2 eps: it stops at adjacent floats. Converging superlinearly, ITP reaches a bracket two
+    # ulps wide long before its iteration budget is spent; there the false-position point
+    # rounds onto the end whose value is smaller, and re-evaluating that end made no progress
+    # until the iteration cap (49 evaluations here instead of 13; single-target sum-abs took
+    # 7 ms instead of 2 ms). A step that lands on an end must bisect instead.
+    from dualtriangle.redundancy import _itp_refine
+
+    rng = np.random.default_rng(7)
+    m = 32
+    a0 = rng.uniform(0.5, 0.99, m)
+    u = np.spacing(a0)
+    lo = a0 - 0.01 * rng.uniform(0.2, 1.0, m)
+    hi = a0 + 0.01 * rng.uniform(0.2, 1.0, m)
+    calls = []
+
+    def fun(idx, x):
+        # smooth, with its root 0.3 ulp above a0 (not a float)
+        calls.append(len(idx))
+        d = (x - a0[idx]) - 0.3 * u[idx]
+        return np.expm1(3.0 * d) * (1.0 + d * d)
+
+    idx = np.arange(m)
+    a, b = _itp_refine(fun, lo, hi, fun(idx, lo), fun(idx, hi), 2.0**-54)
+    # bisection alone would take about 47 halvings from 0.02 to one ulp
+    assert len(calls) - 2 <= 20  # the two end evaluations above are not the refinement's
+    # the root is bracketed by the adjacent floats a0 and a0 + u
+    assert np.all(a == a0) and np.all(b == a0 + u)

@@ -742,6 +742,10 @@ def _itp_refine(fun, a, b, ya, yb, eps):
         sig = np.sign(xh - xf)
         xt = np.where(delta <= np.abs(xh - xf), xf + sig * delta, xh)
         x = np.where(np.abs(xt - xh) <= rad, xt, xh - sig * rad)
+        # a bracket a few ulps wide can round the ITP point onto one of its ends, which would
+        # re-evaluate that end without progress until the iteration cap: bisect instead (the
+        # stop test below guarantees a float strictly between the ends)
+        x = np.where((x > aa) & (x < bb), x, xh)
         y = fun(active, x) * sg[active]
         pos = y > 0
         neg = y < 0
