@@ -35,7 +35,7 @@ paper's method).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -265,228 +265,383 @@ def solve(
     t = _check_targets(arm, target)
     single = t.ndim == 1
     T = t.reshape(-1, 2)
-    N, n = T.shape[0], arm.n
+    N = T.shape[0]
     F = _check_force(arm, force, t.shape[:-1]).reshape(N, 2)
     q0 = _check_q0(arm, q0)
 
-    nan_n = np.full((N, n), np.nan)
-    q = nan_n.copy()
-    tau = nan_n.copy()
-    delta = nan_n.copy()
-    rest = np.full((N, n, 2), np.nan)
-    p = np.full((N, 2), np.nan)
-    stable = np.zeros(N, dtype=bool)
-    eig = nan_n.copy()
-    margin = np.full(N, np.nan)
-    sim_q = nan_n.copy()
-    sim_p = np.full((N, 2), np.nan)
-    sim_err = np.full(N, np.nan)
-    status = np.full(N, OK, dtype=object)
-    message = np.full(N, "", dtype=object)
-    ran_sim = np.zeros(N, dtype=bool)
-    ik_first = (-1, "")
+    batch = _Batch.start(arm, T, F, q0, objective, simulate, single)
+    # the checks in the order of the module docstring: the first failure of a target wins
+    _check_parameters(batch)
+    _check_start(batch)
+    _resolve_redundancy(batch)
+    _control_inputs(batch)
+    _check_stability(batch)
+    _evaluate_load_margin(batch)
+    if simulate:
+        _check_simulation(batch)
+    return _result(batch)
 
-    def fail(mask, code, msg):
-        """Record ``code`` for the still-ok targets in mask (the first failure wins)."""
-        mask = mask & (status == OK)
-        status[mask] = code
-        if callable(msg):
+
+#: A message, or how to build it for element i of the batch (called only where it is used).
+_Message = str | Callable[[int], str]
+
+
+@dataclass
+class _Batch:
+    """What :func:`solve` knows about its N targets, filled in stage by stage.
+
+    Every per-target array has the batch axis first; a number that no stage reached stays NaN
+    (``stable`` False, ``ran_sim`` False), and ``status`` / ``message`` record the first failure
+    of each target through :meth:`fail` alone, so that the later stages see only the targets
+    still ``ok``.
+    """
+
+    arm: Manipulator
+    target: np.ndarray  # (N, 2)
+    force: np.ndarray  # (N, 2)
+    q0: np.ndarray  # (n,)
+    objective: str
+    simulate: bool
+    single: bool  # one target of shape (2,): the result has scalars (docs/conventions.md)
+    q: np.ndarray  # (N, n) from the redundancy resolution
+    tau: np.ndarray  # (N, n) J(q)^T F
+    delta: np.ndarray  # (N, n) eq. (5)
+    rest: np.ndarray  # (N, n, 2) L0 -/+ Delta
+    endpoint: np.ndarray  # (N, 2) p(q)
+    stable: np.ndarray  # (N,) bool
+    eig: np.ndarray  # (N, n) whole-chain Hessian eigenvalues
+    margin: np.ndarray  # (N,)
+    sim_q: np.ndarray  # (N, n)
+    sim_endpoint: np.ndarray  # (N, 2)
+    sim_error: np.ndarray  # (N,)
+    ran_sim: np.ndarray  # (N,) bool: the simulator returned (it may still be a mismatch)
+    status: np.ndarray  # (N,) object: str / Status codes, OK until a stage fails the target
+    message: np.ndarray  # (N,) object: str
+    # the batch summary quotes ik's own summary for ik's first failure (it names the target)
+    summary_detail: dict[int, str] = field(default_factory=dict)
+
+    @classmethod
+    def start(
+        cls,
+        arm: Manipulator,
+        target: np.ndarray,
+        force: np.ndarray,
+        q0: np.ndarray,
+        objective: str,
+        simulate: bool,
+        single: bool,
+    ) -> _Batch:
+        N, n = target.shape[0], arm.n
+        return cls(
+            arm=arm,
+            target=target,
+            force=force,
+            q0=q0,
+            objective=objective,
+            simulate=simulate,
+            single=single,
+            q=np.full((N, n), np.nan),
+            tau=np.full((N, n), np.nan),
+            delta=np.full((N, n), np.nan),
+            rest=np.full((N, n, 2), np.nan),
+            endpoint=np.full((N, 2), np.nan),
+            stable=np.zeros(N, dtype=bool),
+            eig=np.full((N, n), np.nan),
+            margin=np.full(N, np.nan),
+            sim_q=np.full((N, n), np.nan),
+            sim_endpoint=np.full((N, 2), np.nan),
+            sim_error=np.full(N, np.nan),
+            ran_sim=np.zeros(N, dtype=bool),
+            status=np.full(N, OK, dtype=object),
+            message=np.full(N, "", dtype=object),
+        )
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Bool mask of the targets that no stage has failed yet."""
+        return self.status == OK
+
+    def fail(self, where, code: str, message: _Message) -> None:
+        """Record ``code`` and ``message`` for the still-ok targets among ``where``.
+
+        ``where`` is a bool mask over the batch, an index array or one index. A target already
+        failed keeps its first failure (the checks run in the paper's order).
+        """
+        mask = np.zeros(self.status.shape, dtype=bool)
+        mask[where] = True
+        mask &= self.ok
+        self.status[mask] = code
+        if callable(message):
             for i in np.flatnonzero(mask):
-                message[i] = msg(i)
+                self.message[i] = message(int(i))
         else:
-            message[mask] = msg
-        return status == OK
+            self.message[mask] = message
 
-    # eq. (2): parameters that make a segment two-mode at q = 0 are refused outright
+
+def _check_parameters(batch: _Batch) -> None:
+    """Eq. (2): parameters that make a segment two-mode at q = 0 are refused outright."""
+    arm = batch.arm
     bad_seg = [i for i, s in enumerate(arm.segments) if not satisfies_monotonicity(s)]
     if bad_seg:
-        fail(np.ones(N, dtype=bool), "unstable_parameters", _eq2_message(arm, bad_seg[0]))
+        batch.fail(batch.ok, "unstable_parameters", _eq2_message(arm, bad_seg[0]))
 
-    # q0 within the limits
+
+def _check_start(batch: _Batch) -> None:
+    """q0 within the joint limits: the simulator is released from it."""
+    arm, q0 = batch.arm, batch.q0
     if not bool(arm.within_limits(q0)):
         at = int(np.argmax(np.abs(q0) >= arm.joint_limits))
-        fail(
-            np.ones(N, dtype=bool),
+        batch.fail(
+            batch.ok,
             "joint_limits",
             messages.start_beyond_joint_limit(f"q0[{at}]", q0[at], arm.joint_limits[at]),
         )
 
-    ok = status == OK
-    if np.any(ok):
-        # 1) redundancy resolution (vectorised over the batch)
-        # a single target goes in as shape (2,) so that ik's message does not name an index
-        res: IKResult = ik(arm, T[0] if single else T[ok], q0=q0, objective=objective)
-        idx = np.flatnonzero(ok)
-        q[idx] = np.asarray(res.q, dtype=float).reshape(-1, n)
-        p[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
-        ik_status = np.asarray(res.status, dtype=object).reshape(-1)
-        ik_bad = ik_status != OK
-        ik_message = np.asarray(res.message, dtype=object).reshape(-1)
-        for k, j in enumerate(np.flatnonzero(ik_bad)):
-            i = idx[j]
-            status[i] = ik_status[j]
-            message[i] = str(ik_message[j])
-            if k == 0:
-                # the batch summary quotes ik's own summary of its first failure
-                ik_first = (int(i), str(res.summary))
-        ok = status == OK
 
-    if np.any(ok):
-        # 2) joint torques; 3) control inputs with m_ext = tau_i
-        qo, Fo = q[ok], F[ok]
-        # numerical trouble inside (e.g. a spring length that rounds to 0 next to a joint
-        # limit) must end as a status below, not as a warning or as a NaN reported "ok"
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            tau[ok] = loads.joint_torques(arm, qo, Fo)
-            ci = loads.control_inputs(arm, qo, tau[ok])
-        delta[ok] = ci.delta
-        rest[ok] = ci.rest_lengths
-        ci_status = np.asarray(ci.status, dtype=object).reshape(-1)
-        idx = np.flatnonzero(ok)
-        for j in np.flatnonzero(ci_status != OK):
-            i = idx[j]
-            status[i] = str(ci_status[j])
-            message[i] = _control_message(arm, ci.segment_status[j], qo[j], tau[i], rest[i])
-        ok = status == OK
-        finite = np.all(np.isfinite(tau), axis=1) & np.all(np.isfinite(rest), axis=(1, 2))
-        ok = fail(
-            ok & ~finite, "singular_control", lambda i: _nonfinite_message(q[i], tau[i], rest[i])
+def _resolve_redundancy(batch: _Batch) -> None:
+    """Sec. III step 1: q by redundancy resolution under the joint limits (vectorised)."""
+    ok = batch.ok
+    if not np.any(ok):
+        return
+    arm = batch.arm
+    # a single target goes in as shape (2,) so that ik's message does not name an index
+    target = batch.target[0] if batch.single else batch.target[ok]
+    res: IKResult = ik(arm, target, q0=batch.q0, objective=batch.objective)
+    idx = np.flatnonzero(ok)
+    batch.q[idx] = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
+    batch.endpoint[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
+    ik_status = np.asarray(res.status, dtype=object).reshape(-1)
+    ik_message = np.asarray(res.message, dtype=object).reshape(-1)
+    failed = np.flatnonzero(ik_status != OK)
+    for j in failed:
+        batch.fail(idx[j], ik_status[j], str(ik_message[j]))
+    if failed.size:
+        batch.summary_detail[int(idx[failed[0]])] = str(res.summary)
+
+
+def _control_inputs(batch: _Batch) -> None:
+    """Sec. III steps 2-3: tau = J(q)^T F, then Delta_i from eq. (5) with M_ext = tau_i."""
+    ok = batch.ok
+    if not np.any(ok):
+        return
+    arm = batch.arm
+    qo, Fo = batch.q[ok], batch.force[ok]
+    # numerical trouble inside (e.g. a spring length that rounds to 0 next to a joint
+    # limit) must end as a status below, not as a warning or as a NaN reported "ok"
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        batch.tau[ok] = loads.joint_torques(arm, qo, Fo)
+        ci = loads.control_inputs(arm, qo, batch.tau[ok])
+    batch.delta[ok] = ci.delta
+    batch.rest[ok] = ci.rest_lengths
+    ci_status = np.asarray(ci.status, dtype=object).reshape(-1)
+    idx = np.flatnonzero(ok)
+    for j in np.flatnonzero(ci_status != OK):
+        i = idx[j]
+        batch.fail(
+            i,
+            str(ci_status[j]),
+            _control_message(arm, ci.segment_status[j], qo[j], batch.tau[i], batch.rest[i]),
         )
+    tau, rest = batch.tau, batch.rest
+    finite = np.all(np.isfinite(tau), axis=1) & np.all(np.isfinite(rest), axis=(1, 2))
+    batch.fail(
+        ok & ~finite,
+        "singular_control",
+        lambda i: _nonfinite_message(batch.q[i], batch.tau[i], batch.rest[i]),
+    )
 
-    if np.any(ok):
-        # whole-chain stability (the Hessian of the total potential, not the segments alone)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            try:
-                # the rest lengths are computed, not input: no accepted-range check (L0 + Delta
-                # can pass 1e6 b for L0 = 1e6 b)
-                w = loads.hessian_eigenvalues(loads._hessian(arm, q[ok], rest[ok], F[ok]))
-            except np.linalg.LinAlgError:
-                w = np.full((int(ok.sum()), n), np.nan)
-        eig[ok] = w
-        stable[ok] = w[:, 0] > 0.0
-        ok = fail(
-            ok & ~np.all(np.isfinite(eig), axis=1),
-            "unstable_configuration",
-            lambda i: (
-                f"the Hessian of the loaded chain at q = {q[i].tolist()!r} (force "
-                f"{F[i].tolist()!r}) could not be evaluated to finite eigenvalues "
-                f"{eig[i].tolist()!r}: stability is not confirmed"
-            ),
-        )
-        ok = fail(
-            ok & ~stable,
-            "unstable_configuration",
-            lambda i: (
-                f"the loaded chain is unstable at q = {q[i].tolist()!r}: smallest Hessian "
-                f"eigenvalue {float(eig[i, 0])!r} <= 0 (force {F[i].tolist()!r})"
-            ),
-        )
 
-    if np.any(ok):
-        # an optional figure: where it cannot be evaluated it stays NaN ("not evaluated")
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            try:
-                margin[ok] = loads.load_margin(arm, q[ok], F[ok])
-            except np.linalg.LinAlgError:
-                for i in np.flatnonzero(ok):
-                    try:
-                        margin[i] = loads.load_margin(arm, q[i], F[i])
-                    except np.linalg.LinAlgError:
-                        margin[i] = np.nan
+def _check_stability(batch: _Batch) -> None:
+    """Whole-chain stability: the Hessian of the total potential (the paper only asserts it).
 
-    # simulation check, released from q0 with the computed rest lengths and force
-    if simulate and np.any(ok):
-        b = arm.length_scale
-        # the reference is the target, or for the linearised step where that step lands
-        ref = p if objective == "linearized" else T
-        for i in np.flatnonzero(ok):
-            try:
-                with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                    # computed rest lengths, not user input: no accepted-range check
-                    sim = statics._simulate(arm, rest[i], F[i], q0)
-            except np.linalg.LinAlgError as e:
-                status[i] = "simulation_mismatch"
-                message[i] = f"the simulator released from q0 failed ({e}): solution not confirmed"
-                continue
-            ran_sim[i] = True
-            sim_q[i] = sim.q
-            sim_p[i] = sim.endpoint
-            sim_err[i] = float(np.hypot(*(sim.endpoint - ref[i])))
-            if not sim.success:
-                status[i] = "simulation_mismatch"
-                message[i] = (
-                    f"the simulator released from q0 did not confirm the solution: {sim.message}"
-                )
-            elif not sim_err[i] <= SIMULATION_TOLERANCE * b:
-                status[i] = "simulation_mismatch"
-                message[i] = (
-                    f"released from q0 = {q0.tolist()!r} the chain settles at "
-                    f"q = {sim.q.tolist()!r}, "
-                    f"end-point {sim.endpoint.tolist()!r}, {float(sim_err[i])!r} "
-                    f"({float(sim_err[i]) / b:.3g} b) from "
-                    f"{'where the step lands' if objective == 'linearized' else 'the target'} "
-                    f"(tolerance {SIMULATION_TOLERANCE * b!r}): another equilibrium"
-                    + ("" if sim.stable else " (unstable)")
-                )
+    Not the segments' K_i alone: a tensile load can hold a chain with one K_i <= 0.
+    """
+    ok = batch.ok
+    if not np.any(ok):
+        return
+    arm = batch.arm
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        try:
+            # the rest lengths are computed, not input: no accepted-range check (L0 + Delta
+            # can pass 1e6 b for L0 = 1e6 b)
+            w = loads.hessian_eigenvalues(
+                loads._hessian(arm, batch.q[ok], batch.rest[ok], batch.force[ok])
+            )
+        except np.linalg.LinAlgError:
+            w = np.full((int(ok.sum()), arm.n), np.nan)
+    batch.eig[ok] = w
+    batch.stable[ok] = w[:, 0] > 0.0
+    batch.fail(
+        ok & ~np.all(np.isfinite(batch.eig), axis=1),
+        "unstable_configuration",
+        lambda i: _nonfinite_hessian_message(batch.q[i], batch.force[i], batch.eig[i]),
+    )
+    batch.fail(
+        ok & ~batch.stable,
+        "unstable_configuration",
+        lambda i: _unstable_message(batch.q[i], batch.force[i], batch.eig[i]),
+    )
 
+
+def _evaluate_load_margin(batch: _Batch) -> None:
+    """loads.load_margin of the stable solutions: an optional figure, never a failure.
+
+    Where it cannot be evaluated it stays NaN ("not evaluated").
+    """
+    ok = batch.ok
+    if not np.any(ok):
+        return
+    arm, q, F = batch.arm, batch.q, batch.force
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        try:
+            batch.margin[ok] = loads.load_margin(arm, q[ok], F[ok])
+        except np.linalg.LinAlgError:
+            # one target's breakdown must not cost the others their margin
+            for i in np.flatnonzero(ok):
+                try:
+                    batch.margin[i] = loads.load_margin(arm, q[i], F[i])
+                except np.linalg.LinAlgError:
+                    batch.margin[i] = np.nan
+
+
+def _check_simulation(batch: _Batch) -> None:
+    """Forward statics released from q0 with the computed rest lengths and force.
+
+    It must settle with its end-point on the target (for the linearised step of eq. (16): on
+    where that step lands, the IK end-point), else ``simulation_mismatch``.
+    """
+    ok = batch.ok
+    if not np.any(ok):
+        return
+    arm, q0 = batch.arm, batch.q0
+    b = arm.length_scale
+    linearized = batch.objective == "linearized"
+    ref = batch.endpoint if linearized else batch.target
+    for i in np.flatnonzero(ok):
+        try:
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                # computed rest lengths, not user input: no accepted-range check
+                sim = statics._simulate(arm, batch.rest[i], batch.force[i], q0)
+        except np.linalg.LinAlgError as e:
+            batch.fail(
+                i,
+                "simulation_mismatch",
+                f"the simulator released from q0 failed ({e}): solution not confirmed",
+            )
+            continue
+        batch.ran_sim[i] = True
+        batch.sim_q[i] = sim.q
+        batch.sim_endpoint[i] = sim.endpoint
+        batch.sim_error[i] = float(np.hypot(*(sim.endpoint - ref[i])))
+        err = float(batch.sim_error[i])
+        if not sim.success:
+            batch.fail(
+                i,
+                "simulation_mismatch",
+                f"the simulator released from q0 did not confirm the solution: {sim.message}",
+            )
+        elif not batch.sim_error[i] <= SIMULATION_TOLERANCE * b:
+            batch.fail(
+                i,
+                "simulation_mismatch",
+                f"released from q0 = {q0.tolist()!r} the chain settles at "
+                f"q = {sim.q.tolist()!r}, "
+                f"end-point {sim.endpoint.tolist()!r}, {err!r} ({err / b:.3g} b) from "
+                f"{'where the step lands' if linearized else 'the target'} "
+                f"(tolerance {SIMULATION_TOLERANCE * b!r}): another equilibrium"
+                + ("" if sim.stable else " (unstable)"),
+            )
+
+
+def _result(batch: _Batch) -> SolveResult:
+    """The SolveResult of the batch: scalars for a single target, arrays for a batch."""
+    T, p = batch.target, batch.endpoint
     # where q puts the end-point vs the target (NaN without q): the target for the exact
     # objectives, for ``linearized`` how far eq. (16)'s first-order step lands from it
     terr = np.hypot(p[:, 0] - T[:, 0], p[:, 1] - T[:, 1])
-    status = status_array(status)
+    status = status_array(batch.status)
     success = status == OK
-    first = np.flatnonzero(~success)
-    if single:
-        i = 0
-        sim_obj = None
-        if simulate and ran_sim[0]:
-            sim_obj = Simulated(q=sim_q[0], endpoint=sim_p[0], endpoint_error=float(sim_err[0]))
-        mg = margin[0]
+    if batch.single:
+        simulated = None
+        if batch.simulate and batch.ran_sim[0]:
+            simulated = Simulated(
+                q=batch.sim_q[0],
+                endpoint=batch.sim_endpoint[0],
+                endpoint_error=float(batch.sim_error[0]),
+            )
         return SolveResult(
-            q=q[0],
-            tau=tau[0],
-            delta=delta[0],
-            rest_lengths=rest[0],
+            q=batch.q[0],
+            tau=batch.tau[0],
+            delta=batch.delta[0],
+            rest_lengths=batch.rest[0],
             endpoint=p[0],
             target_error=float(terr[0]),
-            stable=bool(stable[0]),
-            hessian_eigenvalues=eig[0],
-            load_margin=float(mg),
-            simulated=sim_obj,
-            objective=objective,
-            success=bool(success[i]),
-            status=status[i],
-            message=str(message[i]),
-            summary=str(message[i]),
+            stable=bool(batch.stable[0]),
+            hessian_eigenvalues=batch.eig[0],
+            load_margin=float(batch.margin[0]),
+            simulated=simulated,
+            objective=batch.objective,
+            success=bool(success[0]),
+            status=status[0],
+            message=str(batch.message[0]),
+            summary=str(batch.message[0]),
             target=T[0],
-            force=F[0],
-            q0=q0,
+            force=batch.force[0],
+            q0=batch.q0,
         )
-    summary = ""
-    if first.size:
-        i = int(first[0])
-        detail = ik_first[1] if ik_first[0] == i else message[i]
-        summary = f"target {i} {T[i].tolist()!r}: {status[i]}: {detail}"
-        if first.size > 1:
-            summary += f" ({first.size} of {N} targets failed)"
     return SolveResult(
-        q=q,
-        tau=tau,
-        delta=delta,
-        rest_lengths=rest,
+        q=batch.q,
+        tau=batch.tau,
+        delta=batch.delta,
+        rest_lengths=batch.rest,
         endpoint=p,
         target_error=terr,
-        stable=stable,
-        hessian_eigenvalues=eig,
-        load_margin=margin,
-        simulated=Simulated(q=sim_q, endpoint=sim_p, endpoint_error=sim_err) if simulate else None,
-        objective=objective,
+        stable=batch.stable,
+        hessian_eigenvalues=batch.eig,
+        load_margin=batch.margin,
+        simulated=(
+            Simulated(q=batch.sim_q, endpoint=batch.sim_endpoint, endpoint_error=batch.sim_error)
+            if batch.simulate
+            else None
+        ),
+        objective=batch.objective,
         success=success,
         status=status,
-        message=message,
-        summary=summary,
+        message=batch.message,
+        summary=_batch_summary(batch, status),
         target=T,
-        force=F,
-        q0=q0,
+        force=batch.force,
+        q0=batch.q0,
+    )
+
+
+def _batch_summary(batch: _Batch, status: np.ndarray) -> str:
+    """``"target i [x, y]: code: ..." (k of N targets failed)`` of the first failure, or ""."""
+    first = np.flatnonzero(status != OK)
+    if not first.size:
+        return ""
+    i = int(first[0])
+    detail = batch.summary_detail.get(i, batch.message[i])
+    summary = f"target {i} {batch.target[i].tolist()!r}: {status[i]}: {detail}"
+    if first.size > 1:
+        summary += f" ({first.size} of {status.size} targets failed)"
+    return summary
+
+
+def _nonfinite_hessian_message(q, F, eig):
+    """A Hessian that breaks down numerically: stability cannot be confirmed."""
+    return (
+        f"the Hessian of the loaded chain at q = {q.tolist()!r} (force "
+        f"{F.tolist()!r}) could not be evaluated to finite eigenvalues "
+        f"{eig.tolist()!r}: stability is not confirmed"
+    )
+
+
+def _unstable_message(q, F, eig):
+    """The loaded chain is not a minimum of its total potential at q."""
+    return (
+        f"the loaded chain is unstable at q = {q.tolist()!r}: smallest Hessian "
+        f"eigenvalue {float(eig[0])!r} <= 0 (force {F.tolist()!r})"
     )
 
 
