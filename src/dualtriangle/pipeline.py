@@ -269,16 +269,18 @@ def solve(
     F = _check_force(arm, force, t.shape[:-1]).reshape(N, 2)
     q0 = _check_q0(arm, q0)
 
+    # One state for the whole batch; each stage works on the targets still ok and records a
+    # failure only through batch.fail, so the first failure of a target is the one reported
+    # (the order of checks in the module docstring).
     batch = _Batch.start(arm, T, F, q0, objective, simulate, single)
-    # the checks in the order of the module docstring: the first failure of a target wins
-    _check_parameters(batch)
-    _check_start(batch)
-    _resolve_redundancy(batch)
-    _control_inputs(batch)
-    _check_stability(batch)
-    _evaluate_load_margin(batch)
+    _stage_eq2(batch)  # eq. (2) for the parameters: unstable_parameters
+    _stage_q0(batch)  # q0 within the limits: joint_limits
+    _stage_redundancy(batch)  # Sec. III step 1, redundancy.ik (eq. 16 for linearized)
+    _stage_control_inputs(batch)  # steps 2-3: tau = J^T F, Delta_i from eq. (5)
+    _stage_stability(batch)  # whole-chain Hessian: what the paper only asserts
+    _stage_load_margin(batch)  # a figure for the stable ones, never a failure
     if simulate:
-        _check_simulation(batch)
+        _stage_simulation(batch)  # statics.simulate released from q0
     return _result(batch)
 
 
@@ -361,7 +363,7 @@ class _Batch:
         """Bool mask of the targets that no stage has failed yet."""
         return self.status == OK
 
-    def fail(self, where, code: str, message: _Message) -> None:
+    def fail(self, where: np.ndarray | int | np.integer, code: str, message: _Message) -> None:
         """Record ``code`` and ``message`` for the still-ok targets among ``where``.
 
         ``where`` is a bool mask over the batch, an index array or one index. A target already
@@ -378,7 +380,7 @@ class _Batch:
             self.message[mask] = message
 
 
-def _check_parameters(batch: _Batch) -> None:
+def _stage_eq2(batch: _Batch) -> None:
     """Eq. (2): parameters that make a segment two-mode at q = 0 are refused outright."""
     arm = batch.arm
     bad_seg = [i for i, s in enumerate(arm.segments) if not satisfies_monotonicity(s)]
@@ -386,7 +388,7 @@ def _check_parameters(batch: _Batch) -> None:
         batch.fail(batch.ok, "unstable_parameters", _eq2_message(arm, bad_seg[0]))
 
 
-def _check_start(batch: _Batch) -> None:
+def _stage_q0(batch: _Batch) -> None:
     """q0 within the joint limits: the simulator is released from it."""
     arm, q0 = batch.arm, batch.q0
     if not bool(arm.within_limits(q0)):
@@ -398,7 +400,7 @@ def _check_start(batch: _Batch) -> None:
         )
 
 
-def _resolve_redundancy(batch: _Batch) -> None:
+def _stage_redundancy(batch: _Batch) -> None:
     """Sec. III step 1: q by redundancy resolution under the joint limits (vectorised)."""
     ok = batch.ok
     if not np.any(ok):
@@ -416,10 +418,12 @@ def _resolve_redundancy(batch: _Batch) -> None:
     for j in failed:
         batch.fail(idx[j], ik_status[j], str(ik_message[j]))
     if failed.size:
+        # the batch summary quotes ik's own account of its first failure; its index is the
+        # batch's, since the stages before fail every target or none
         batch.summary_detail[int(idx[failed[0]])] = str(res.summary)
 
 
-def _control_inputs(batch: _Batch) -> None:
+def _stage_control_inputs(batch: _Batch) -> None:
     """Sec. III steps 2-3: tau = J(q)^T F, then Delta_i from eq. (5) with M_ext = tau_i."""
     ok = batch.ok
     if not np.any(ok):
@@ -451,7 +455,7 @@ def _control_inputs(batch: _Batch) -> None:
     )
 
 
-def _check_stability(batch: _Batch) -> None:
+def _stage_stability(batch: _Batch) -> None:
     """Whole-chain stability: the Hessian of the total potential (the paper only asserts it).
 
     Not the segments' K_i alone: a tensile load can hold a chain with one K_i <= 0.
@@ -483,7 +487,7 @@ def _check_stability(batch: _Batch) -> None:
     )
 
 
-def _evaluate_load_margin(batch: _Batch) -> None:
+def _stage_load_margin(batch: _Batch) -> None:
     """loads.load_margin of the stable solutions: an optional figure, never a failure.
 
     Where it cannot be evaluated it stays NaN ("not evaluated").
@@ -504,7 +508,7 @@ def _evaluate_load_margin(batch: _Batch) -> None:
                     batch.margin[i] = np.nan
 
 
-def _check_simulation(batch: _Batch) -> None:
+def _stage_simulation(batch: _Batch) -> None:
     """Forward statics released from q0 with the computed rest lengths and force.
 
     It must settle with its end-point on the target (for the linearised step of eq. (16): on
