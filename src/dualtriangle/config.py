@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import presets
-from .errors import DualTriangleError, check_magnitude, invalid
+from .errors import DualTriangleError, check_choice, check_int, check_magnitude, invalid
 from .manipulator import Manipulator
 from .redundancy import OBJECTIVES as _SOLVER_OBJECTIVES
 from .segment import Segment
@@ -201,10 +201,7 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
         out["segments"] = tuple(_segment(where, i, t) for i, t in enumerate(segs))
     else:
         if "n_segments" in data:
-            n = data["n_segments"]
-            if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-                raise invalid(f"{where}n_segments must be an integer >= 1, got {n!r}")
-            out["n_segments"] = n
+            out["n_segments"] = check_int(f"{where}n_segments", data["n_segments"], 1)
         for key in ("a", "b", "k", "L0"):
             if key in data:
                 out[key] = _positive(where, key, data[key])
@@ -221,10 +218,7 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
     if "force" in data:
         out["force"] = _finite_list(where, "force", data["force"], 2)
     if "objective" in data:
-        obj = data["objective"]
-        if obj not in OBJECTIVES:
-            raise invalid(f"{where}objective must be one of {', '.join(OBJECTIVES)}, got {obj!r}")
-        out["objective"] = obj
+        out["objective"] = check_choice(f"{where}objective", data["objective"], OBJECTIVES)
     return Config(**out)
 
 
@@ -317,9 +311,7 @@ def resolve_arm(
         if value is None:
             continue
         if key == "n_segments":
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise invalid(f"--segments must be an integer >= 1, got {value!r}")
-            merged[key] = value
+            merged[key] = check_int("--segments", value, 1)
         else:
             merged[key] = _flag_check(flag, value)
         names[key] = f"{flag} {value!r}"

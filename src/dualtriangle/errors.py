@@ -125,14 +125,26 @@ def as_finite_array(name: str, value, *, shape_tail: tuple[int, ...] | None = No
         if arr.ndim < k or tuple(arr.shape[arr.ndim - k :]) != tuple(shape_tail):
             raise invalid(
                 f"{name} must have trailing shape {shape_tail}, "
-                f"got shape {arr.shape}: {_short(value)}"
+                f"got shape {arr.shape}: {short_repr(value)}"
             )
     if not np.all(np.isfinite(arr)):
-        raise invalid(f"{name} must be finite, got {_short(value)}")
+        raise invalid(f"{name} must be finite, got {short_repr(value)}")
     return arr
 
 
-def _short(value) -> str:
+def short_repr(value) -> str:
+    """The ``repr`` of a value as error messages show it: arrays as lists, at most 120 characters.
+
+    Parameters
+    ----------
+    value : object
+        Any value (an ndarray is shown through ``tolist()``).
+
+    Returns
+    -------
+    str
+        ``repr(value)``, cut to 117 characters and ``"..."`` when longer than 120.
+    """
     text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
     return text if len(text) <= 120 else text[:117] + "..."
 
@@ -148,19 +160,32 @@ def check_magnitude(
         Argument name used in the message (e.g. ``"force"``).
     value : array_like
         Finite values (validated before); checked entry by entry, or by their Euclidean norm
-        along ``norm_axis`` (e.g. ``-1`` for points and forces).
+        along ``norm_axis`` (e.g. ``-1`` for points and forces; taken with ``hypot`` for
+        2-vectors and scaled otherwise, so that it does not overflow and the message shows the
+        user's magnitude, 1e300 and not inf).
     scale : float
         The arm's own scale of this quantity (b, k b, k b^2, ...), positive.
     scale_name : str
         How the scale is written in the message (``"b"``, ``"k b"``).
     allow_zero : bool
         Accept exact zeros (a zero force, a zero torque).
+    norm_axis : int, optional
+        Check the norm along this axis instead of each entry.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` naming the first value outside the range.
     """
     lo, hi = MAGNITUDE_RANGE
     arr = np.asarray(value, dtype=float)
     with np.errstate(over="ignore", invalid="ignore"):
         if norm_axis is None:
             mag = np.abs(arr)
+        elif arr.shape[norm_axis] == 2:
+            # points and forces: hypot, which does not overflow where the squares would
+            a0, a1 = np.moveaxis(arr, norm_axis, 0)
+            mag = np.hypot(a0, a1)
         else:
             # a scaled norm: |F| of a force near 1e200 k b (an arm with k = 1e200) must not
             # overflow in the squares
@@ -185,3 +210,146 @@ def check_magnitude(
         f"{hi * scale!r} for {scale_name} = {float(scale)!r} (see docs/conventions.md, "
         f"accepted ranges)"
     )
+
+
+def check_at_most(name: str, value, scale: float, scale_name: str) -> None:
+    """Raise ``invalid_parameters`` unless every ``|value| <= 1e6 scale``.
+
+    Only the upper end of :data:`MAGNITUDE_RANGE` applies: for quantities defined at any
+    size down to zero and of either sign (chain rest lengths in a load scan, joint torques).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message.
+    value : array_like
+        Finite values (validated before), checked entry by entry.
+    scale : float
+        The arm's own scale of this quantity, positive.
+    scale_name : str
+        How the scale is written in the message (``"b"``).
+    """
+    hi = MAGNITUDE_RANGE[1]
+    big = np.abs(value) > hi * scale * (1.0 + _RANGE_SLACK)
+    if np.any(big):
+        x = float(np.asarray(value)[big].flat[0])
+        raise invalid(
+            f"{name} = {x!r} is outside the accepted range: |{name}| / {scale_name} must be at "
+            f"most {hi:g}, i.e. |{name}| <= {hi * scale!r} for {scale_name} = {scale!r} (see "
+            "docs/conventions.md, accepted ranges)"
+        )
+
+
+def check_vectors(name: str, value, scale: float, scale_name: str) -> np.ndarray:
+    """Finite 2-vectors (points, forces), shape (..., 2), with ``|v| / scale`` in range or 0.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the messages (``"target"``, ``"force"``).
+    value : array_like, shape (..., 2)
+        The input.
+    scale : float
+        The arm's scale of this quantity (b for points, k b for forces).
+    scale_name : str
+        How the scale is written in the message (``"b"``, ``"k b"``).
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``value`` as a float array.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` (:func:`as_finite_array`, then :func:`check_magnitude`).
+    """
+    v = as_finite_array(name, value, shape_tail=(2,))
+    check_magnitude(name, v, scale, scale_name, allow_zero=True, norm_axis=-1)
+    return v
+
+
+def check_real(name: str, value):
+    """Refuse complex input before it is cast to float.
+
+    numpy would drop the imaginary part with a ``ComplexWarning`` (a RuntimeWarning).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message.
+    value : object
+        The input; anything that is not an array at all is passed on (the caller's
+        conversion says why it is wrong).
+
+    Returns
+    -------
+    object
+        ``value`` unchanged.
+    """
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError):
+        return value
+    if kind == "c":
+        raise invalid(f"{name} must be real, got {short_repr(value)}")
+    return value
+
+
+def check_int(name: str, value, lo: int, *, show=repr) -> int:
+    """Return ``value`` as an int, or raise unless it is an integer ``>= lo``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message.
+    value : object
+        A Python or numpy integer (bool and numpy bool are refused).
+    lo : int
+        Smallest accepted value.
+    show : callable, optional
+        How a value that is not an integer is written in the message (``repr``, or
+        :func:`short_repr`); an integer below ``lo`` is written as ``repr(int(value))``.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise invalid(f"{name} must be an integer >= {lo}, got {show(value)}")
+    if value < lo:
+        raise invalid(f"{name} must be an integer >= {lo}, got {int(value)!r}")
+    return int(value)
+
+
+def check_choice(name: str, value, choices, *, as_list: bool = False) -> str:
+    """Return ``value`` unless it is not one of the strings ``choices``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message (``"objective"``).
+    value : object
+        The input.
+    choices : sequence of str
+        The accepted names.
+    as_list : bool
+        Write the choices as a Python list (``['a', 'b']``) rather than ``a, b``.
+    """
+    if not isinstance(value, str) or value not in choices:
+        shown = list(choices) if as_list else ", ".join(choices)
+        raise invalid(f"{name} must be one of {shown}, got {value!r}")
+    return value
+
+
+def check_arm(arm, *, show=short_repr):
+    """Return ``arm`` unless it is not a :class:`~dualtriangle.manipulator.Manipulator`.
+
+    Parameters
+    ----------
+    arm : object
+        The input.
+    show : callable, optional
+        How a wrong value is written in the message (:func:`short_repr` or ``repr``).
+    """
+    from .manipulator import Manipulator  # errors is imported by manipulator
+
+    if not isinstance(arm, Manipulator):
+        raise invalid(f"arm must be a Manipulator, got {show(arm)}")
+    return arm

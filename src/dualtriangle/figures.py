@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import kinematics, presets
-from .errors import DualTriangleError, invalid
+from .errors import DualTriangleError, check_arm, invalid
 from .manipulator import Manipulator
 from .segment import (
     Segment,
@@ -98,12 +98,9 @@ def _segment_colors(n):
     return [segment_color(i) for i in range(n)]
 
 
-def _check_arm(arm) -> Manipulator:
-    if arm is None:
-        return PAPER_ARM
-    if not isinstance(arm, Manipulator):
-        raise invalid(f"arm must be a Manipulator, got {arm!r}")
-    return arm
+def _arm_or_paper(arm) -> Manipulator:
+    """The paper's arm for None, else ``arm`` checked (:func:`errors.check_arm`)."""
+    return PAPER_ARM if arm is None else check_arm(arm, show=repr)
 
 
 def _check_three(arm: Manipulator, what: str) -> None:
@@ -632,7 +629,7 @@ def fig4(
 
     if arm is None:
         arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
-    arm = _check_arm(arm)
+    arm = _arm_or_paper(arm)
     s0 = arm.segments[0]
     b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
@@ -789,7 +786,7 @@ def fig5(
 
     if arm is None:
         arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
-    arm = _check_arm(arm)
+    arm = _arm_or_paper(arm)
     _check_three(arm, "fig5")
     b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
@@ -1176,7 +1173,7 @@ def fig6(
         ``unstable_parameters``) or one for which no target has an acceptable answer.
     """
     if params == "text":
-        arm = _check_arm(arm)
+        arm = _arm_or_paper(arm)
         _check_three(arm, "fig6")
         bad = _eq2_failures(arm)
         if bad:
@@ -1312,7 +1309,7 @@ def make_figures(
         with an arm of n != 3, or fig6 asked for explicitly with an arm that fails eq. (2).
         Raised before any file is written.
     """
-    arm = _check_arm(arm)
+    arm = _arm_or_paper(arm)
     names = _select(which)
 
     def tell(message: str) -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import _short, as_finite_array, check_magnitude, invalid
+from .errors import as_finite_array, check_arm, check_real, check_vectors, invalid, short_repr
 from .manipulator import Manipulator
 
 __all__ = [
@@ -29,41 +29,24 @@ __all__ = [
 ]
 
 
-def _check_arm(arm) -> Manipulator:
-    if not isinstance(arm, Manipulator):
-        raise invalid(f"arm must be a Manipulator, got {_short(arm)}")
-    return arm
-
-
-def _real(name: str, value):
-    """Refuse complex input before it is cast (numpy would drop the imaginary part with a
-    ComplexWarning, a RuntimeWarning)."""
-    try:
-        kind = np.asarray(value).dtype.kind
-    except (TypeError, ValueError):
-        return value  # not an array at all: the caller's conversion says why
-    if kind == "c":
-        raise invalid(f"{name} must be real, got {_short(value)}")
-    return value
-
-
 def _check_q(arm, q, name: str = "q") -> np.ndarray:
     """``q`` as a float array of shape (..., n): numeric, last axis n, no infinite entry."""
-    _check_arm(arm)
-    _real(name, q)
+    check_arm(arm)
+    check_real(name, q)
     try:
         arr = np.asarray(q, dtype=float)
     except (TypeError, ValueError):
         raise invalid(
-            f"{name} must be numeric joint angles (rad) of shape (..., {arm.n}), got {_short(q)}"
+            f"{name} must be numeric joint angles (rad) of shape (..., {arm.n}), "
+            f"got {short_repr(q)}"
         ) from None
     if arr.ndim == 0 or arr.shape[-1] != arm.n:
         raise invalid(
             f"{name} must have {arm.n} joint angle{'s' if arm.n != 1 else ''} (one per segment), "
-            f"shape (..., {arm.n}), got shape {arr.shape}: {_short(q)}"
+            f"shape (..., {arm.n}), got shape {arr.shape}: {short_repr(q)}"
         )
     if np.isinf(arr).any():
-        raise invalid(f"{name} must be finite (NaN marks an absent value), got {_short(q)}")
+        raise invalid(f"{name} must be finite (NaN marks an absent value), got {short_repr(q)}")
     return arr
 
 
@@ -217,18 +200,17 @@ def _wrap(angle):
 
 
 def _check_ik_given_q1(arm, target, q1, branch):
-    _check_arm(arm)
+    check_arm(arm)
     if arm.n != 3:
         raise invalid(
             f"ik_given_q1 needs a 3-segment arm (eq. 7), got {arm.n} "
             f"segment{'s' if arm.n != 1 else ''}"
         )
-    t = as_finite_array("target", _real("target", target), shape_tail=(2,))
-    check_magnitude("target", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
-    a = as_finite_array("q1", _real("q1", q1))
-    br = as_finite_array("branch", _real("branch", branch))
+    t = check_vectors("target", check_real("target", target), arm.length_scale, "b")
+    a = as_finite_array("q1", check_real("q1", q1))
+    br = as_finite_array("branch", check_real("branch", branch))
     if not np.all((br == 1.0) | (br == -1.0)):
-        raise invalid(f"branch must be +1 or -1 (the sign of q3), got {_short(branch)}")
+        raise invalid(f"branch must be +1 or -1 (the sign of q3), got {short_repr(branch)}")
     try:
         np.broadcast_shapes(t.shape[:-1], a.shape, br.shape)
     except ValueError:

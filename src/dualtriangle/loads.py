@@ -36,12 +36,11 @@ from numpy.typing import ArrayLike
 
 from . import kinematics, messages, segment
 from .errors import (
-    MAGNITUDE_RANGE,
     OK,
     Status,
     as_finite_array,
-    check_magnitude,
-    invalid,
+    check_at_most,
+    check_vectors,
     status_array,
 )
 from .manipulator import Manipulator
@@ -68,9 +67,7 @@ _PENCIL_RTOL = 64.0 * np.finfo(float).eps
 
 def _force(arm: Manipulator, force) -> np.ndarray:
     """A finite force (..., 2) with ``|F| / (k b)`` in the accepted range or exactly 0."""
-    F = as_finite_array("force", force, shape_tail=(2,))
-    check_magnitude("force", F, arm.force_scale, "k b", allow_zero=True, norm_axis=-1)
-    return F
+    return check_vectors("force", force, arm.force_scale, "k b")
 
 
 def _chain_rest(arm: Manipulator, rest_lengths) -> np.ndarray:
@@ -81,21 +78,8 @@ def _chain_rest(arm: Manipulator, rest_lengths) -> np.ndarray:
     margin is defined) passes through zero and tiny rest lengths on its way.
     """
     r = as_finite_array("rest_lengths", rest_lengths, shape_tail=(arm.n, 2))
-    _check_at_most("rest_lengths", r, arm.length_scale, "b")
+    check_at_most("rest_lengths", r, arm.length_scale, "b")
     return r
-
-
-def _check_at_most(name: str, value, scale: float, scale_name: str) -> None:
-    """``invalid_parameters`` unless every ``|value| <= 1e6 scale`` (upper end of the range)."""
-    hi = MAGNITUDE_RANGE[1]
-    big = np.abs(value) > hi * scale * (1.0 + 1e-12)
-    if np.any(big):
-        x = float(np.asarray(value)[big].flat[0])
-        raise invalid(
-            f"{name} = {x!r} is outside the accepted range: |{name}| / {scale_name} must be at "
-            f"most {hi:g}, i.e. |{name}| <= {hi * scale!r} for {scale_name} = {scale!r} (see "
-            "docs/conventions.md, accepted ranges)"
-        )
 
 
 def _check_tau(arm: Manipulator, tau) -> None:
@@ -106,7 +90,7 @@ def _check_tau(arm: Manipulator, tau) -> None:
     nearly along a lever arm gives a tiny torque), so only the upper end is checked.
     """
     lever = float(np.sum(arm.link_lengths))
-    _check_at_most("tau", tau, arm.force_scale * lever, "(k b l), l = total link length")
+    check_at_most("tau", tau, arm.force_scale * lever, "(k b l), l = total link length")
 
 
 # --------------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import presets
-from .errors import as_finite_array, check_magnitude, invalid
+from .errors import as_finite_array, check_int, check_magnitude, invalid
 from .segment import Segment
 
 __all__ = ["Manipulator"]
@@ -59,14 +59,9 @@ class Manipulator:
     ) -> Manipulator:
         """``n_segments`` equal symmetric segments (the paper's arm for the defaults,
         :mod:`dualtriangle.presets`)."""
-        if (
-            isinstance(n_segments, bool)
-            or not isinstance(n_segments, (int, np.integer))
-            or n_segments < 1
-        ):
-            raise invalid(f"n_segments must be an integer >= 1, got {n_segments!r}")
+        n = check_int("n_segments", n_segments, 1)
         seg = Segment.symmetric(a=a, b=b, k=k, L0=L0)
-        return cls(segments=(seg,) * int(n_segments))
+        return cls(segments=(seg,) * n)
 
     @property
     def n(self) -> int:

@@ -45,12 +45,16 @@ from .errors import (
     OK,
     Status,
     as_finite_array,
+    check_arm,
+    check_choice,
+    check_int,
+    check_magnitude,
     check_positive_finite,
     invalid,
     status_array,
 )
 from .manipulator import Manipulator
-from .redundancy import OBJECTIVES, IKResult, _check_norm, ik
+from .redundancy import OBJECTIVES, IKResult, ik
 from .segment import monotonicity_threshold, satisfies_monotonicity, stiffness
 
 __all__ = [
@@ -172,14 +176,15 @@ class SolveResult:
 # validation
 
 
+# solve's and solve_path's own wordings of the shared checks (errors.check_*)
+
+
 def _check_arm(arm):
-    if not isinstance(arm, Manipulator):
-        raise invalid(f"arm must be a Manipulator, got {arm!r}")
+    check_arm(arm, show=repr)
 
 
 def _check_objective(objective):
-    if not isinstance(objective, str) or objective not in OBJECTIVES:
-        raise invalid(f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+    check_choice("objective", objective, OBJECTIVES)
 
 
 def _check_q0(arm, q0):
@@ -195,7 +200,7 @@ def _check_targets(arm, target):
     t = as_finite_array("target", target, shape_tail=(2,))
     if t.ndim > 2:
         raise invalid(f"target must have shape (2,) or (N, 2), got shape {t.shape}")
-    _check_norm("target", t, arm.length_scale, "b")
+    check_magnitude("target", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
     return t
 
 
@@ -208,7 +213,7 @@ def _check_force(arm, force, batch_shape):
             f"force must have shape (2,) or one force per target {(*batch_shape, 2)}, "
             f"got shape {F.shape}"
         ) from None
-    _check_norm("force", F, arm.force_scale, "k b")
+    check_magnitude("force", F, arm.force_scale, "k b", allow_zero=True, norm_axis=-1)
     return F
 
 
@@ -548,7 +553,7 @@ def line_path(p0: ArrayLike, p1: ArrayLike, n_points: int) -> np.ndarray:
     b = as_finite_array("p1", p1, shape_tail=(2,))
     if a.shape != (2,) or b.shape != (2,):
         raise invalid(f"p0 and p1 must be points (x, y), got shapes {a.shape} and {b.shape}")
-    m = _count("n_points", n_points, 2)
+    m = check_int("n_points", n_points, 2)
     s = np.linspace(0.0, 1.0, m)[:, None]
     return (1.0 - s) * a + s * b
 
@@ -572,17 +577,11 @@ def circle_path(
     a0 = as_finite_array("start_angle", start_angle)
     if a0.ndim:
         raise invalid(f"start_angle must be a number, got {start_angle!r}")
-    m = _count("n_points", n_points, 2)
+    m = check_int("n_points", n_points, 2)
     th = float(a0) + 2.0 * np.pi * np.arange(m) / (m - 1)
     pts = c + r * np.stack([np.cos(th), np.sin(th)], axis=-1)
     pts[-1] = pts[0]  # closed exactly
     return pts
-
-
-def _count(name, v, lo):
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-        raise invalid(f"{name} must be an integer >= {lo}, got {v!r}")
-    return int(v)
 
 
 @dataclass(frozen=True)
@@ -721,7 +720,7 @@ def solve_path(
     t = as_finite_array("targets", targets, shape_tail=(2,))
     if t.ndim != 2:
         raise invalid(f"targets must have shape (N, 2), got shape {t.shape}")
-    _check_norm("targets", t, arm.length_scale, "b")
+    check_magnitude("targets", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
     N, n = t.shape[0], arm.n
     F = _check_force(arm, force, (N,))
     q_prev = _check_q0(arm, q0)

@@ -19,7 +19,14 @@ from matplotlib.patches import Polygon, Rectangle
 from numpy.typing import ArrayLike
 
 from . import kinematics
-from .errors import _short, as_finite_array, check_positive_finite, invalid
+from .errors import (
+    as_finite_array,
+    check_int,
+    check_positive_finite,
+    check_real,
+    invalid,
+    short_repr,
+)
 from .manipulator import Manipulator
 
 if TYPE_CHECKING:
@@ -60,15 +67,11 @@ def _check_ax(ax) -> None:
     from matplotlib.axes import Axes
 
     if not isinstance(ax, Axes):
-        raise invalid(f"ax must be a matplotlib Axes, got {_short(ax)}")
+        raise invalid(f"ax must be a matplotlib Axes, got {short_repr(ax)}")
 
 
 def _check_int(name: str, value, lo: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise invalid(f"{name} must be an integer >= {lo}, got {_short(value)}")
-    if value < lo:
-        raise invalid(f"{name} must be an integer >= {lo}, got {int(value)!r}")
-    return int(value)
+    return check_int(name, value, lo, show=short_repr)
 
 
 def _check_number(name: str, value, lo: float, hi: float, *, hi_open: bool = False) -> float:
@@ -78,7 +81,7 @@ def _check_number(name: str, value, lo: float, hi: float, *, hi_open: bool = Fal
     except (TypeError, ValueError):
         x = float("nan")
     if isinstance(value, (bool, np.bool_, str)) or not np.isfinite(x):
-        raise invalid(f"{name} must be a finite number, got {_short(value)}")
+        raise invalid(f"{name} must be a finite number, got {short_repr(value)}")
     if not (lo <= x and (x < hi if hi_open else x <= hi)):
         raise invalid(
             f"{name} must lie within [{lo:g}, {hi:g}{')' if hi_open else ']'}, got {x!r}"
@@ -88,7 +91,7 @@ def _check_number(name: str, value, lo: float, hi: float, *, hi_open: bool = Fal
 
 def _check_bool(name: str, value) -> bool:
     if not isinstance(value, (bool, np.bool_)):
-        raise invalid(f"{name} must be True or False, got {_short(value)}")
+        raise invalid(f"{name} must be True or False, got {short_repr(value)}")
     return bool(value)
 
 
@@ -101,15 +104,15 @@ def _check_color(name: str, value, *, optional: bool = True) -> None:
         return  # no fill
     if not is_color_like(value):
         raise invalid(
-            f"{name} must be a matplotlib colour (e.g. '#1f77b4', 'k'), got {_short(value)}"
+            f"{name} must be a matplotlib colour (e.g. '#1f77b4', 'k'), got {short_repr(value)}"
         )
 
 
 def _check_point(name: str, value) -> np.ndarray:
-    p = as_finite_array(name, kinematics._real(name, value))  # real, numeric and finite
+    p = as_finite_array(name, check_real(name, value))  # real, numeric and finite
     if p.shape != (2,):
         raise invalid(
-            f"{name} must be one point (x, y), shape (2,), got shape {p.shape}: {_short(value)}"
+            f"{name} must be one point (x, y), shape (2,), got shape {p.shape}: {short_repr(value)}"
         )
     return p
 
@@ -325,7 +328,7 @@ def draw_manipulator(
             f"got shape {qv.shape}"
         )
     if not np.all(np.isfinite(qv)):
-        raise invalid(f"q must be finite, got {_short(q)}")
+        raise invalid(f"q must be finite, got {short_repr(q)}")
     for name, flag in (
         ("springs", springs),
         ("base", base),
@@ -335,13 +338,13 @@ def draw_manipulator(
     ):
         _check_bool(name, flag)
     if label is not None and not isinstance(label, str):
-        raise invalid(f"label must be a str or None, got {_short(label)}")
+        raise invalid(f"label must be a str or None, got {short_repr(label)}")
     _check_color("color", color)
     _check_color("spring_color", spring_color)
     _check_color("endpoint_color", endpoint_color, optional=False)
     alpha = _check_number("alpha", alpha, 0.0, 1.0)
     if spring_style not in ("zigzag", "line"):
-        raise invalid(f"spring_style must be 'zigzag' or 'line', got {_short(spring_style)}")
+        raise invalid(f"spring_style must be 'zigzag' or 'line', got {short_repr(spring_style)}")
     coils = _check_int("coils", coils, 0)
     zorder = _check_number("zorder", zorder, -np.inf, np.inf)
     corners = kinematics.triangle_corners(arm, qv)  # (n, 2, 3, 2)

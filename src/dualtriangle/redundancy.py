@@ -30,7 +30,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import messages
-from .errors import OK, Status, as_finite_array, check_magnitude, invalid, status_array
+from .errors import (
+    OK,
+    Status,
+    as_finite_array,
+    check_choice,
+    check_int,
+    check_vectors,
+    invalid,
+    status_array,
+)
 from .kinematics import _wrap, endpoint, jacobian
 from .manipulator import Manipulator
 
@@ -125,26 +134,9 @@ class IKResult:
 # Small public helpers
 
 
-def _check_objective(objective) -> str:
-    if not isinstance(objective, str) or objective not in OBJECTIVES:
-        raise invalid(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
-    return objective
-
-
-def _check_norm(name: str, v: np.ndarray, scale: float, scale_name: str) -> None:
-    """``|v| / scale`` in the accepted range or 0, for vectors of shape (..., 2).
-
-    The norm is taken with ``hypot``, which does not overflow where the squares would, so
-    the message shows the user's magnitude (1e300, not inf).
-    """
-    check_magnitude(f"|{name}|", np.hypot(v[..., 0], v[..., 1]), scale, scale_name, allow_zero=True)
-
-
 def _check_target(arm: Manipulator, target) -> np.ndarray:
     """Finite points, shape (..., 2), with ``|target| / b`` in the accepted range or 0."""
-    T = as_finite_array("target", target, shape_tail=(2,))
-    _check_norm("target", T, arm.length_scale, "b")
-    return T
+    return check_vectors("target", target, arm.length_scale, "b")
 
 
 def _check_progress(progress):
@@ -170,7 +162,7 @@ def objective_value(objective: str, q: ArrayLike, q0: ArrayLike) -> np.ndarray:
     value : ndarray, shape (...)
         ``sum |dq|`` (sum-abs), ``max |dq|`` (max-abs), ``sum dq^2`` (min-norm, linearized).
     """
-    objective = _check_objective(objective)
+    objective = check_choice("objective", objective, OBJECTIVES, as_list=True)
     dq = np.asarray(q, dtype=float) - np.asarray(q0, dtype=float)
     if objective == "sum-abs":
         return np.sum(np.abs(dq), axis=-1)
@@ -1144,7 +1136,7 @@ def ik(
     """
     if not isinstance(arm, Manipulator):
         raise invalid(f"arm must be a Manipulator, got {arm!r}")
-    objective = _check_objective(objective)
+    objective = check_choice("objective", objective, OBJECTIVES, as_list=True)
     T = _check_target(arm, target)
     progress = _check_progress(progress)
     single = T.ndim == 1
@@ -1164,15 +1156,7 @@ def ik(
     if grid_points is None:
         G = DEFAULT_GRID_POINTS
     else:
-        if isinstance(grid_points, bool) or not isinstance(grid_points, (int, np.integer)):
-            raise invalid(
-                f"grid_points must be an integer >= {MIN_GRID_POINTS}, got {grid_points!r}"
-            )
-        G = int(grid_points)
-        if G < MIN_GRID_POINTS:
-            raise invalid(
-                f"grid_points must be an integer >= {MIN_GRID_POINTS}, got {grid_points!r}"
-            )
+        G = check_int("grid_points", grid_points, MIN_GRID_POINTS)
 
     N = len(T)
     tol = REACH_TOL * arm.length_scale

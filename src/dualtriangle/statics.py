@@ -42,7 +42,15 @@ from scipy.integrate import BDF, LSODA
 from scipy.optimize import brentq
 
 from . import kinematics
-from .errors import OK, Status, as_finite_array, check_magnitude, check_positive_finite, invalid
+from .errors import (
+    OK,
+    Status,
+    as_finite_array,
+    check_arm,
+    check_magnitude,
+    check_positive_finite,
+    invalid,
+)
 from .manipulator import Manipulator
 
 __all__ = ["SimulationResult", "simulate"]
@@ -239,8 +247,7 @@ class _Potential:
 
 
 def _validate(arm, rest_lengths, force, q_start):
-    if not isinstance(arm, Manipulator):
-        raise invalid(f"arm must be a Manipulator, got {arm!r}")
+    check_arm(arm, show=repr)
     r = as_finite_array("rest_lengths", rest_lengths)
     if r.ndim != 2 or r.shape[1] != 2:
         raise invalid(
@@ -263,9 +270,7 @@ def _validate(arm, rest_lengths, force, q_start):
     # magnitudes relative to the arm's own scales (docs/conventions.md, accepted ranges),
     # before any computation: outside them the model means nothing and the flow can hang
     check_magnitude("rest_lengths", r, arm.length_scale, "b")
-    # |F| by hypot, which does not overflow for |F| near 1e200 as a sum of squares does (the
-    # message is the same as check_magnitude's own for norm_axis=-1)
-    check_magnitude("|force|", float(np.hypot(F[0], F[1])), arm.force_scale, "k b", allow_zero=True)
+    check_magnitude("force", F, arm.force_scale, "k b", allow_zero=True, norm_axis=-1)
     return r, F, np.array(q, dtype=float)
 
 
