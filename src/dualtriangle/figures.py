@@ -103,6 +103,13 @@ def _arm_or_paper(arm) -> Manipulator:
     return PAPER_ARM if arm is None else check_arm(arm, show=repr)
 
 
+def _arm_from(arm, a: float, b: float, k: float, L0: float) -> Manipulator:
+    """Three equal symmetric segments with ``a, b, k, L0`` for None, else ``arm`` checked."""
+    if arm is None:
+        return Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
+    return check_arm(arm, show=repr)
+
+
 def _check_three(arm: Manipulator, what: str) -> None:
     if arm.n != 3:
         raise invalid(
@@ -627,9 +634,7 @@ def fig4(
     """
     from .plots import draw_manipulator, segment_color
 
-    if arm is None:
-        arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
-    arm = _arm_or_paper(arm)
+    arm = _arm_from(arm, a, b, k, L0)
     s0 = arm.segments[0]
     b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
@@ -784,9 +789,7 @@ def fig5(
     """
     from .plots import draw_manipulator
 
-    if arm is None:
-        arm = Manipulator.symmetric(presets.N_SEGMENTS, a=a, b=b, k=k, L0=L0)
-    arm = _arm_or_paper(arm)
+    arm = _arm_from(arm, a, b, k, L0)
     _check_three(arm, "fig5")
     b = arm.length_scale  # the length unit of the axes
     amax = max(max(s.a1, s.a2) for s in arm.segments)
