@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import mixed_arm
 
-from dualtriangle import Manipulator, Segment
+from dualtriangle import Manipulator
 
 
 @pytest.fixture
@@ -27,20 +28,7 @@ def paper_q0() -> np.ndarray:
 @pytest.fixture
 def unequal_arm() -> Manipulator:
     """Three unequal, asymmetric segments (different a, b per triangle, k2 = 1.5 k1)."""
-    return Manipulator(
-        segments=tuple(
-            Segment(
-                a1=0.9 + 0.1 * i,
-                b1=1.0 + 0.2 * i,
-                a2=1.2 - 0.05 * i,
-                b2=0.8 + 0.15 * i,
-                k1=1.0,
-                k2=1.5,
-                L0=0.7,
-            )
-            for i in range(3)
-        )
-    )
+    return mixed_arm(3)
 
 
 @pytest.fixture

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run
 
 from dualtriangle import kinematics
 from dualtriangle import segment as sg
@@ -27,24 +28,6 @@ from dualtriangle.segment import Segment
 PAPER = Segment.symmetric()  # a = 1.1, b = 1, k = 1, L0 = 0.7
 ARM3 = Manipulator.symmetric(3)
 EXIT = {"invalid_parameters": 2, "interrupted": 130}  # every other code exits 1
-
-
-def _no_nan(name):
-    raise AssertionError(f"JSON output contains {name}")
-
-
-def run(capsys, *argv):
-    """Run the CLI with --json; return (exit code, parsed JSON, stderr)."""
-    argv = [str(a) for a in argv]
-    if "--json" not in argv:
-        argv.append("--json")
-    code = main(argv)
-    out, err = capsys.readouterr()
-    lines = out.splitlines()
-    assert len(lines) == 1, f"expected exactly one line of JSON on stdout, got {out!r}"
-    obj = json.loads(lines[0], parse_constant=_no_nan)
-    assert isinstance(obj, dict)
-    return code, obj, err
 
 
 def assert_error(code, obj, expected):

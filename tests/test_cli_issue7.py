@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import run
 from scipy.optimize import brentq
 
 from dualtriangle import cli, kinematics
@@ -28,22 +29,6 @@ from dualtriangle.segment import Segment
 
 ARM3 = Manipulator.symmetric(3)
 PAPER_Q0 = (-0.1, 0.1, 0.1)
-
-
-def _no_nan(name):
-    raise AssertionError(f"JSON output contains {name}")
-
-
-def run(capsys, *argv):
-    """Run the CLI with --json; return (exit code, parsed JSON, stderr)."""
-    argv = [str(a) for a in argv]
-    if "--json" not in argv:
-        argv.append("--json")
-    code = main(argv)
-    out, err = capsys.readouterr()
-    lines = out.splitlines()
-    assert len(lines) == 1, f"expected exactly one line of JSON on stdout, got {out!r}"
-    return code, json.loads(lines[0], parse_constant=_no_nan), err
 
 
 def assert_error(code, obj, expected, exit_code):

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import mixed_arm
 
 import dualtriangle as dt
-from dualtriangle import Manipulator, Segment, segment
+from dualtriangle import Manipulator, segment
 from dualtriangle import kinematics as kin
 from dualtriangle.errors import DualTriangleError
 
@@ -20,23 +21,6 @@ RNG = np.random.default_rng(20240611)
 
 def paper_arm():
     return Manipulator.symmetric()
-
-
-def mixed_arm(n):
-    """Unequal, asymmetric segments (different a, b per triangle)."""
-    segs = [
-        Segment(
-            a1=0.9 + 0.1 * i,
-            b1=1.0 + 0.2 * i,
-            a2=1.2 - 0.05 * i,
-            b2=0.8 + 0.15 * i,
-            k1=1.0,
-            k2=1.5,
-            L0=0.7,
-        )
-        for i in range(n)
-    ]
-    return Manipulator(segments=tuple(segs))
 
 
 ARMS = [paper_arm(), Manipulator.symmetric(1), Manipulator.symmetric(2), mixed_arm(3), mixed_arm(5)]

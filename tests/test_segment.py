@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import FIVE, FIVE_MEXT, FIVE_REST
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -15,18 +16,6 @@ from dualtriangle.manipulator import Manipulator
 
 PAPER = Segment.symmetric()  # a/b = 1.1, L0/b = 0.7, b = 1, k = 1
 BISTABLE = Segment.symmetric(a=0.5, b=1.0, k=1.0, L0=1.0)  # eq. (2) fails: 1.0 < 1.5
-# an asymmetric segment found to have five equilibria under a small external torque
-FIVE = Segment(
-    a1=0.36629758629327674,
-    b1=1.314136889127795,
-    a2=1.0524301373218485,
-    b2=0.6804312254927152,
-    k1=1.0961948802975265,
-    k2=1.1373269853075763,
-    L0=1.3707012743894382,
-)
-FIVE_REST = (0.68046056, 0.84217997)
-FIVE_MEXT = -0.2014280189552502
 
 positive = st.floats(0.2, 2.0)
 

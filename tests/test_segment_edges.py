@@ -7,6 +7,7 @@ import math
 import mpmath as mp
 import numpy as np
 import pytest
+from helpers import FIVE
 
 from dualtriangle import Segment
 from dualtriangle import segment as sg
@@ -20,15 +21,7 @@ SEGMENTS = {
     "1e-6": Segment(a1=1.1, b1=1, a2=1.1 * (1 + 1e-6), b2=1, k1=1, k2=1.3, L0=2.5),
     # c1 = c2 = 5 exactly with different triangles: the exact equal-triangle branch
     "equal_c": Segment(a1=3.0, b1=4.0, a2=4.0, b2=3.0, k1=1.0, k2=1.3, L0=2.5),
-    "unequal": Segment(
-        a1=0.36629758629327674,
-        b1=1.314136889127795,
-        a2=1.0524301373218485,
-        b2=0.6804312254927152,
-        k1=1.0961948802975265,
-        k2=1.1373269853075763,
-        L0=1.3707012743894382,
-    ),
+    "unequal": FIVE,
 }
 
 
