@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 from dualtriangle import Manipulator, Segment
+from dualtriangle import segment as sg
 from dualtriangle.cli import main
 
 #: An asymmetric segment with five equilibria under the small external torque FIVE_MEXT.
@@ -23,6 +26,22 @@ FIVE = Segment(
 )
 FIVE_REST = (0.68046056, 0.84217997)
 FIVE_MEXT = -0.2014280189552502
+
+#: Points of the uniform grid of :func:`dense_roots`.
+DENSE = 400_000
+
+
+def dense_roots(seg, rest, m_ext, n=DENSE):
+    """Sign changes of M + M_ext on a uniform grid of n points over (-q_lim, q_lim).
+
+    Independent of the solver's bracketing: a reference for ``segment.equilibria``.
+    """
+    qlim = seg.joint_limit
+    q = np.linspace(-qlim, qlim, n)[1:-1]
+    f = sg.torque(seg, q, rest) + m_ext
+    idx = np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)
+    exact = q[f == 0.0]
+    return np.sort(np.concatenate([0.5 * (q[idx] + q[idx + 1]), exact]))
 
 
 def mixed_arm(n: int) -> Manipulator:

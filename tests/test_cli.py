@@ -947,6 +947,10 @@ def test_path_with_failed_waypoints_exits_1_with_the_summary(capsys, tmp_path):
         ("x,y\nnan,1\n", "line 2: x must be a finite number, got 'nan'"),
         ("x,y\n", "no waypoints"),
         ("", "no header"),
+        # rows must match the header
+        ("x,y\n5,1\n5,1,0\n", "line 3: 3 fields, but the header (line 1) has 2"),
+        ("x,y,z\n5,1,0\n5,1\n", "line 3: 2 fields, but the header (line 1) has 3"),
+        ("# waypoints\nx,y\n\n5\n", "line 4: 1 field, but the header (line 2) has 2"),
     ],
 )
 def test_path_csv_errors_name_the_line(capsys, tmp_path, text, needle):

@@ -473,24 +473,6 @@ def test_path_refuses_to_overwrite_its_csv_input(capsys, tmp_path, monkeypatch):
         assert wp.read_text(encoding="utf-8") == text
 
 
-@pytest.mark.parametrize(
-    ("text", "needle"),
-    [
-        ("x,y\n5,1\n5,1,0\n", "line 3: 3 fields, but the header (line 1) has 2"),
-        ("x,y,z\n5,1,0\n5,1\n", "line 3: 2 fields, but the header (line 1) has 3"),
-        ("# waypoints\nx,y\n\n5\n", "line 4: 1 field, but the header (line 2) has 2"),
-    ],
-)
-def test_path_csv_rows_must_match_the_header(capsys, tmp_path, text, needle):
-    src = tmp_path / "bad.csv"
-    src.write_text(text, encoding="utf-8")
-    out = tmp_path / "o.csv"
-    code, obj, _ = run(capsys, "path", "--csv", src, "--out", out)
-    assert_error(code, obj, "invalid_parameters", 2)
-    assert needle in obj["error"]["message"]
-    assert not out.exists()
-
-
 def test_path_out_needs_an_existing_folder(capsys, tmp_path):
     out = tmp_path / "missing" / "deeper" / "o.csv"
     code, obj, _ = run(capsys, "path", "--line", 5, 1, 4, 2, "--out", out)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import FIVE, FIVE_MEXT, FIVE_REST
+from helpers import FIVE, FIVE_MEXT, FIVE_REST, dense_roots
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -144,16 +144,6 @@ def test_monotonicity_condition_eq2_matches_dense_scan():
             q = np.linspace(-1, 1, 4001) * seg.joint_limit * (1 - 1e-9)
             K = sg.stiffness(seg, q, (L0, L0))
             assert bool(np.all(K > 0)) == (L0 > thr) == sg.satisfies_monotonicity(seg)
-
-
-def dense_roots(seg, rest, m_ext, n=400_000):
-    """Sign changes of M + M_ext on a very dense grid (independent of the solver's bracketing)."""
-    qlim = seg.joint_limit
-    q = np.linspace(-qlim, qlim, n)[1:-1]
-    f = sg.torque(seg, q, rest) + m_ext
-    idx = np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)
-    exact = q[f == 0.0]
-    return np.sort(np.concatenate([0.5 * (q[idx] + q[idx + 1]), exact]))
 
 
 @pytest.mark.parametrize(

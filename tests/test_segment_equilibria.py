@@ -6,6 +6,7 @@ import math
 import mpmath as mp
 import numpy as np
 import pytest
+from helpers import DENSE, dense_roots
 
 from dualtriangle import DualTriangleError, Segment
 from dualtriangle import segment as sg
@@ -23,8 +24,6 @@ ISSUE = Segment(
 ISSUE_REST = (2.5121285878328017, 0.35341456778830227)
 ISSUE_MEXT = 0.7302917092824497
 
-DENSE = 400_000
-
 
 def mp_f(seg, rest, m_ext):
     """f(q) = M(q) + M_ext = -dE/dq + M_ext from the corner coordinates, 50 digits."""
@@ -38,16 +37,6 @@ def mp_f(seg, rest, m_ext):
         return (k1 * (L1 - r1) ** 2 + k2 * (L2 - r2) ** 2) / 2
 
     return lambda x: -mp.diff(energy, x) + m
-
-
-def dense_roots(seg, rest, m_ext, n=DENSE):
-    """Sign changes of M + M_ext on a uniform grid of n points over (-q_lim, q_lim)."""
-    qlim = seg.joint_limit
-    q = np.linspace(-qlim, qlim, n)[1:-1]
-    f = sg.torque(seg, q, rest) + m_ext
-    idx = np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)
-    exact = q[f == 0.0]
-    return np.sort(np.concatenate([0.5 * (q[idx] + q[idx + 1]), exact]))
 
 
 def test_issue_example_all_four_roots_against_mpmath():
