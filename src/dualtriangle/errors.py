@@ -3,6 +3,13 @@
 Invalid input raises :class:`DualTriangleError` (a :class:`ValueError`) carrying a code;
 a well-formed request without an acceptable answer is not an exception: solvers return a
 result object whose ``status`` is one of the codes below and whose ``success`` is False.
+
+The input checks every module shares live here too (:func:`check_arm`, :func:`check_int`,
+:func:`check_choice`, :func:`check_real`, :func:`check_positive_finite`,
+:func:`as_finite_array`, :func:`check_vectors`, :func:`check_magnitude`,
+:func:`check_at_most`, and :func:`short_repr` for showing a bad value), so that a given
+mistake is refused with the same message whichever function sees it. Checks used by one
+module only stay in that module.
 """
 
 from __future__ import annotations
