@@ -5,9 +5,10 @@ a well-formed request without an acceptable answer is not an exception: solvers 
 result object whose ``status`` is one of the codes below and whose ``success`` is False.
 
 The input checks every module shares live here too (:func:`check_arm`, :func:`check_int`,
-:func:`check_choice`, :func:`check_real`, :func:`check_positive_finite`,
-:func:`as_finite_array`, :func:`check_vectors`, :func:`check_magnitude`,
-:func:`check_at_most`, and :func:`short_repr` for showing a bad value), so that a given
+:func:`check_bool`, :func:`check_choice`, :func:`check_real`,
+:func:`check_positive_finite`, :func:`as_finite_array`, :func:`check_vectors`,
+:func:`check_magnitude`, :func:`check_at_most`, and :func:`short_repr` for showing a bad
+value), so that a given
 mistake is refused with the same message whichever function sees it. Checks used by one
 module only stay in that module.
 """
@@ -323,6 +324,23 @@ def check_int(name: str, value, lo: int, *, show=repr) -> int:
     if value < lo:
         raise invalid(f"{name} must be an integer >= {lo}, got {int(value)!r}")
     return int(value)
+
+
+def check_bool(name: str, value, *, show=repr) -> bool:
+    """Return ``value`` as a bool, or raise unless it is ``True`` or ``False`` (or numpy's).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the message.
+    value : object
+        The input (``0`` and ``1`` are refused).
+    show : callable, optional
+        How a wrong value is written in the message (``repr`` or :func:`short_repr`).
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise invalid(f"{name} must be True or False, got {show(value)}")
+    return bool(value)
 
 
 def check_choice(name: str, value, choices, *, as_list: bool = False) -> str:

@@ -46,6 +46,7 @@ from .errors import (
     Status,
     as_finite_array,
     check_arm,
+    check_bool,
     check_choice,
     check_int,
     check_magnitude,
@@ -727,8 +728,7 @@ def solve_path(
     if on_waypoint is not None and not callable(on_waypoint):
         raise invalid(f"on_waypoint must be None or a callable (k, sol), got {on_waypoint!r}")
     # checked here, not by the first solve, so that nothing runs on bad input
-    if not isinstance(simulate, (bool, np.bool_)):
-        raise invalid(f"simulate must be True or False, got {simulate!r}")
+    check_bool("simulate", simulate)
     cb, bar = _progress_callback(progress, N)
 
     rows = []

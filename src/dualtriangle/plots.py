@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 from . import kinematics
 from .errors import (
     as_finite_array,
+    check_bool,
     check_int,
     check_positive_finite,
     check_real,
@@ -90,9 +91,7 @@ def _check_number(name: str, value, lo: float, hi: float, *, hi_open: bool = Fal
 
 
 def _check_bool(name: str, value) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise invalid(f"{name} must be True or False, got {short_repr(value)}")
-    return bool(value)
+    return check_bool(name, value, show=short_repr)
 
 
 def _check_color(name: str, value, *, optional: bool = True) -> None:
