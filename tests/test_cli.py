@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run
 
 from dualtriangle import kinematics
 from dualtriangle import segment as sg
@@ -27,24 +28,6 @@ from dualtriangle.segment import Segment
 PAPER = Segment.symmetric()  # a = 1.1, b = 1, k = 1, L0 = 0.7
 ARM3 = Manipulator.symmetric(3)
 EXIT = {"invalid_parameters": 2, "interrupted": 130}  # every other code exits 1
-
-
-def _no_nan(name):
-    raise AssertionError(f"JSON output contains {name}")
-
-
-def run(capsys, *argv):
-    """Run the CLI with --json; return (exit code, parsed JSON, stderr)."""
-    argv = [str(a) for a in argv]
-    if "--json" not in argv:
-        argv.append("--json")
-    code = main(argv)
-    out, err = capsys.readouterr()
-    lines = out.splitlines()
-    assert len(lines) == 1, f"expected exactly one line of JSON on stdout, got {out!r}"
-    obj = json.loads(lines[0], parse_constant=_no_nan)
-    assert isinstance(obj, dict)
-    return code, obj, err
 
 
 def assert_error(code, obj, expected):
@@ -964,6 +947,10 @@ def test_path_with_failed_waypoints_exits_1_with_the_summary(capsys, tmp_path):
         ("x,y\nnan,1\n", "line 2: x must be a finite number, got 'nan'"),
         ("x,y\n", "no waypoints"),
         ("", "no header"),
+        # rows must match the header
+        ("x,y\n5,1\n5,1,0\n", "line 3: 3 fields, but the header (line 1) has 2"),
+        ("x,y,z\n5,1,0\n5,1\n", "line 3: 2 fields, but the header (line 1) has 3"),
+        ("# waypoints\nx,y\n\n5\n", "line 4: 1 field, but the header (line 2) has 2"),
     ],
 )
 def test_path_csv_errors_name_the_line(capsys, tmp_path, text, needle):

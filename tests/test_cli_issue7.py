@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import run
 from scipy.optimize import brentq
 
 from dualtriangle import cli, kinematics
@@ -28,22 +29,6 @@ from dualtriangle.segment import Segment
 
 ARM3 = Manipulator.symmetric(3)
 PAPER_Q0 = (-0.1, 0.1, 0.1)
-
-
-def _no_nan(name):
-    raise AssertionError(f"JSON output contains {name}")
-
-
-def run(capsys, *argv):
-    """Run the CLI with --json; return (exit code, parsed JSON, stderr)."""
-    argv = [str(a) for a in argv]
-    if "--json" not in argv:
-        argv.append("--json")
-    code = main(argv)
-    out, err = capsys.readouterr()
-    lines = out.splitlines()
-    assert len(lines) == 1, f"expected exactly one line of JSON on stdout, got {out!r}"
-    return code, json.loads(lines[0], parse_constant=_no_nan), err
 
 
 def assert_error(code, obj, expected, exit_code):
@@ -486,24 +471,6 @@ def test_path_refuses_to_overwrite_its_csv_input(capsys, tmp_path, monkeypatch):
         assert_error(code, obj, "invalid_parameters", 2)
         assert "--csv input" in obj["error"]["message"]
         assert wp.read_text(encoding="utf-8") == text
-
-
-@pytest.mark.parametrize(
-    ("text", "needle"),
-    [
-        ("x,y\n5,1\n5,1,0\n", "line 3: 3 fields, but the header (line 1) has 2"),
-        ("x,y,z\n5,1,0\n5,1\n", "line 3: 2 fields, but the header (line 1) has 3"),
-        ("# waypoints\nx,y\n\n5\n", "line 4: 1 field, but the header (line 2) has 2"),
-    ],
-)
-def test_path_csv_rows_must_match_the_header(capsys, tmp_path, text, needle):
-    src = tmp_path / "bad.csv"
-    src.write_text(text, encoding="utf-8")
-    out = tmp_path / "o.csv"
-    code, obj, _ = run(capsys, "path", "--csv", src, "--out", out)
-    assert_error(code, obj, "invalid_parameters", 2)
-    assert needle in obj["error"]["message"]
-    assert not out.exists()
 
 
 def test_path_out_needs_an_existing_folder(capsys, tmp_path):
