@@ -266,8 +266,7 @@ def solve(
     """
     _check_arm(arm)
     _check_objective(objective)
-    if not isinstance(simulate, (bool, np.bool_)):
-        raise invalid(f"simulate must be True or False, got {simulate!r}")
+    check_bool("simulate", simulate)
     t = _check_targets(arm, target)
     single = t.ndim == 1
     T = t.reshape(-1, 2)
