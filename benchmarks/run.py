@@ -1,0 +1,463 @@
+"""Issue 9's performance table, measured in one run against the floor and the SLSQP baseline.
+
+Usage: ``python benchmarks/run.py [--smoke] [--large] [--skip-slow] [--repeat R] [--json FILE]``
+
+Every row of the issue's table is measured on the current code; in the same run the floor (the
+closed form eq. (7), :func:`dualtriangle.kinematics.ik_given_q1`, vectorised over the same
+targets: no solver can be faster) and the baseline (``scipy.optimize.minimize`` SLSQP from q0
+per target, :func:`bench_vs_local.local_solve`). One table is printed: the measured rate
+(targets per second) or latency (per target), its ratio to the floor (how many closed-form
+evaluations it costs), the issue's goal and how far off it is (``x off`` > 1: that factor
+short of the goal; <= 1: met). Rates and latencies are medians of repeats; the machine may be
+shared, so the ratios are the point.
+
+Targets (as the issue says): q uniform in +-TARGET_FRACTION of each joint limit, target =
+p(q), the paper's arm, q0 = (-0.1, 0.1, 0.1), seeded. For n segments (the rows "n = ...")
+the paper's segment n times, q0 = (-0.1, 0.1, ..., 0.1), and only "far" targets: at least
+half the reach from the end-point of q0. Those rows take one target after another until
+their time budget is spent (at least one) and report the median per target.
+
+``--smoke``: tiny sizes and one repeat for every row (the n-segment rows with n capped at
+SMOKE_MAX_N), a few seconds; it checks the harness runs and measures nothing meaningful.
+``--large``: the batch ``ik`` rows again on 100k targets. ``--skip-slow``: skip the slowest
+rows (sum-abs n = 30, min-norm n = 100 and the ratios that need them). ``--json FILE``: the
+table (and the machine) as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import scipy
+from bench_vs_local import local_solve
+
+from dualtriangle import kinematics as kin
+from dualtriangle import pipeline, presets, statics
+from dualtriangle import redundancy as rd
+
+#: Targets are p(q) for q uniform in +-TARGET_FRACTION of each joint limit (issue 9).
+TARGET_FRACTION = 0.6
+#: "Far" targets of the n-segment rows: at least this fraction of the reach from p(q0).
+FAR_FRACTION = 0.5
+#: Seed of every draw (each row draws from its own generator seeded with it).
+SEED = 0
+#: Largest n the n-segment rows use under --smoke.
+SMOKE_MAX_N = 10
+#: Rates below are per second; latencies in seconds.
+RATE, LATENCY, RATIO = "/s", "s", "x"
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """How much every row measures."""
+
+    batch: int  # targets of the batch rows
+    repeat: int  # repeats of the batch rows (median)
+    floor_repeat: int  # repeats of the floor (cheap; every ratio depends on it)
+    single: int  # targets of the single-target solve rows, one call each
+    single_sim: int  # the same with the simulation
+    sim_single: int  # statics.simulate calls, one per target
+    sim_batch: int  # targets of the simulate loop
+    slsqp: int  # targets of the SLSQP baseline, per objective
+    n_budget: float  # seconds per n-segment row (at least one target)
+    n_max_targets: int  # targets per n-segment row at most
+    max_n: int | None  # cap on n (smoke only)
+
+
+FULL = Sizes(
+    batch=10_000,
+    repeat=5,
+    floor_repeat=21,
+    single=40,
+    single_sim=15,
+    sim_single=15,
+    sim_batch=60,
+    slsqp=60,
+    n_budget=12.0,
+    n_max_targets=20,
+    max_n=None,
+)
+SMOKE = Sizes(
+    batch=200,
+    repeat=1,
+    floor_repeat=1,
+    single=2,
+    single_sim=1,
+    sim_single=1,
+    sim_batch=2,
+    slsqp=2,
+    n_budget=0.0,
+    n_max_targets=1,
+    max_n=SMOKE_MAX_N,
+)
+LARGE_BATCH = 100_000
+
+
+@dataclass
+class Row:
+    """One line of the table; ``value`` None when the row was skipped."""
+
+    name: str
+    unit: str  # RATE (per s), LATENCY (s per target) or RATIO (of two other rows)
+    value: float | None
+    floor_ratio: float | None = None  # floor evaluations per target of this row
+    goal: float | None = None  # in ``unit``: a rate is a lower bound, the others upper
+    floor_goal: float | None = None  # upper bound on floor_ratio
+    note: str = ""
+    off: float | None = field(init=False, default=None)  # > 1: that factor short of the goal
+    floor_off: float | None = field(init=False, default=None)
+
+    def __post_init__(self):
+        if self.value is not None and self.goal is not None:
+            self.off = self.goal / self.value if self.unit == RATE else self.value / self.goal
+        if self.floor_ratio is not None and self.floor_goal is not None:
+            self.floor_off = self.floor_ratio / self.floor_goal
+
+
+# --------------------------------------------------------------------------------------
+# timing
+
+
+def median_time(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
+    """Median wall time of ``repeat`` calls of fn, and the last result."""
+    times, out = [], None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def per_call(fn: Callable[[object], object], items: Sequence, budget: float = np.inf):
+    """Median wall time of fn(item) over the items, stopping once ``budget`` seconds are spent
+    (after at least one); and how many were timed."""
+    times = []
+    for item in items:
+        t = time.perf_counter()
+        fn(item)
+        times.append(time.perf_counter() - t)
+        if sum(times) >= budget:
+            break
+    return statistics.median(times), len(times)
+
+
+# --------------------------------------------------------------------------------------
+# targets
+
+
+def q0_for(n: int) -> np.ndarray:
+    """The paper's q0 = (-0.1, 0.1, 0.1), continued with 0.1 for more segments."""
+    return np.array([presets.Q0[0], *([presets.Q0[1]] * (n - 1))])
+
+
+def draw(arm, count: int, seed: int = SEED):
+    """``count`` configurations uniform in +-TARGET_FRACTION of the limits and their end-points."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-TARGET_FRACTION, TARGET_FRACTION, (count, arm.n)) * arm.joint_limits
+    return q, kin.endpoint(arm, q)
+
+
+def far_targets(arm, q0, count: int) -> np.ndarray:
+    """``count`` targets at least FAR_FRACTION of the reach from p(q0), in draw order."""
+    p0 = kin.endpoint(arm, q0)
+    found, seed = [], SEED
+    while sum(len(f) for f in found) < count:
+        _, T = draw(arm, 4 * count, seed)
+        found.append(T[np.linalg.norm(T - p0, axis=1) >= FAR_FRACTION * arm.reach])
+        seed += 1
+    return np.concatenate(found)[:count]
+
+
+# --------------------------------------------------------------------------------------
+# formatting
+
+
+def fmt_value(value: float | None, unit: str) -> str:
+    if value is None:
+        return "skipped"
+    if unit == RATE:
+        for scale, prefix in ((1e6, "M"), (1e3, "k")):
+            if value >= scale:
+                return f"{value / scale:.3g} {prefix}/s"
+        return f"{value:.3g} /s"
+    if unit == LATENCY:
+        for scale, suffix in ((1.0, "s"), (1e-3, "ms"), (1e-6, "us")):
+            if value >= scale:
+                return f"{value / scale:.3g} {suffix}"
+        return f"{value * 1e9:.3g} ns"
+    return f"{value:.3g}x"
+
+
+def fmt_goal(row: Row) -> str:
+    if row.goal is None:
+        return "-"
+    return (">= " if row.unit == RATE else "<= ") + fmt_value(row.goal, row.unit)
+
+
+def fmt_off(off: float | None) -> str:
+    if off is None:
+        return "-"
+    return f"{off:.3g}" + (" met" if off <= 1 else "")
+
+
+def fmt_ratio(r: float | None) -> str:
+    return "-" if r is None else f"{r:,.0f}" if r >= 10 else f"{r:.2g}"
+
+
+COLUMNS = ("row", "measured", "x floor", "goal", "x off", "floor goal", "x off (floor)", "note")
+
+
+def table(rows: list[Row]) -> str:
+    cells = [
+        (
+            r.name,
+            fmt_value(r.value, r.unit),
+            fmt_ratio(r.floor_ratio),
+            fmt_goal(r),
+            fmt_off(r.off),
+            "-" if r.floor_goal is None else f"<= {r.floor_goal:g}x",
+            fmt_off(r.floor_off),
+            r.note,
+        )
+        for r in rows
+    ]
+    widths = [max(len(c[i]) for c in [COLUMNS, *cells]) for i in range(len(COLUMNS))]
+
+    def line(c):
+        return " | ".join(v.ljust(w) for v, w in zip(c, widths, strict=True)).rstrip()
+
+    sep = "-|-".join("-" * w for w in widths)
+    return "\n".join([line(COLUMNS), sep, *(line(c) for c in cells)])
+
+
+# --------------------------------------------------------------------------------------
+# the rows
+
+
+class Bench:
+    """Measures the rows in order; ``floor_rate`` (targets per second) set by the first."""
+
+    def __init__(self, sizes: Sizes, skip_slow: bool):
+        self.sizes = sizes
+        self.skip_slow = skip_slow
+        self.arm = presets.paper_arm()
+        self.q0 = np.array(presets.Q0)
+        self.rows: list[Row] = []
+        self.floor_rate = np.nan
+
+    def add(self, row: Row) -> Row:
+        self.rows.append(row)
+        print(f"  {row.name}: {fmt_value(row.value, row.unit)}", file=sys.stderr, flush=True)
+        return row
+
+    def rate(self, name, count, seconds, goal=None, floor_goal=None, note=""):
+        rate = count / seconds
+        return self.add(Row(name, RATE, rate, self.floor_rate / rate, goal, floor_goal, note))
+
+    def latency(self, name, seconds, goal=None, note=""):
+        return self.add(Row(name, LATENCY, seconds, seconds * self.floor_rate, goal, note=note))
+
+    def ratio(self, name, num: Row, den: Row, goal=None, note=""):
+        value = None if num.value is None or den.value is None else num.value / den.value
+        return self.add(Row(name, RATIO, value, goal=goal, note=note))
+
+    def skipped(self, name, unit, goal=None, note="skipped (--skip-slow)"):
+        return self.add(Row(name, unit, None, goal=goal, note=note))
+
+    # n = 3 batch rows -----------------------------------------------------------------
+
+    def floor_and_ik(self, count: int, suffix: str = "") -> dict[str, object]:
+        """The floor (only for the default size) and the four batch ik rows; the results."""
+        s, arm, q0 = self.sizes, self.arm, self.q0
+        q_true, T = draw(arm, count)
+        label = f"{count:,} targets"
+        if not suffix:
+            branch = np.where(q_true[:, 2] >= 0, 1, -1)
+            t, _ = median_time(
+                lambda: kin.ik_given_q1(arm, T, q_true[:, 0], branch), s.floor_repeat
+            )
+            self.floor_rate = count / t
+            self.rate("floor: ik_given_q1 (eq. 7) batch", count, t, note=label)
+        goals = {  # (rate, floor ratio) from the issue
+            "min-norm": (300e3, 50),
+            "sum-abs": (100e3, 150),
+            "max-abs": (100e3, 150),
+            "linearized": (3e6, 5),
+        }
+        results = {}
+        for objective, (goal, floor_goal) in goals.items():
+            t, res = median_time(lambda o=objective: rd.ik(arm, T, q0, o), s.repeat)
+            results[objective] = res
+            ok = np.mean(res.success)
+            self.rate(
+                f"batch ik {objective}{suffix}", count, t, goal, floor_goal, f"{label}, ok {ok:.0%}"
+            )
+        results["T"] = T
+        return results
+
+    def solve_rows(self, T, ik_min_norm_rate: float):
+        """Batch and single-target solve, then statics.simulate on its rest lengths."""
+        s, arm, q0, F = self.sizes, self.arm, self.q0, presets.FORCE
+        N = len(T)
+
+        def batch():
+            return pipeline.solve(arm, T, force=F, q0=q0, objective="min-norm", simulate=False)
+
+        t, sol = median_time(batch, s.repeat)
+        outside = t / N - 1.0 / ik_min_norm_rate
+        self.rate(
+            "batch solve min-norm, no simulation",
+            N,
+            t,
+            200e3,
+            note=f"{N:,} targets, F = {F}; {outside * 1e6:.3g} us per target outside the ik",
+        )
+        ok = np.flatnonzero(sol.success)
+
+        def one(simulate):
+            return lambda i: pipeline.solve(arm, T[i], force=F, q0=q0, simulate=simulate)
+
+        t, k = per_call(one(False), ok[: s.single])
+        self.latency("single solve, no simulation", t, 50e-6, f"median over {k} targets")
+        t, k = per_call(one(True), ok[: s.single_sim])
+        self.latency("single solve, with simulation", t, 150e-6, f"median over {k} targets")
+
+        def sim(i):
+            return statics.simulate(arm, sol.rest_lengths[i], F, q_start=q0)
+
+        t, k = per_call(sim, ok[: s.sim_single])
+        self.latency("simulate, single", t, 100e-6, f"median over {k} targets, released from q0")
+        group = ok[: s.sim_batch]
+        t, _ = median_time(lambda: [sim(i) for i in group], min(s.repeat, 3))
+        self.rate(
+            "simulate, batch (a loop today)", len(group), t, 100e3, note=f"{len(group)} targets"
+        )
+
+    def slsqp_rows(self, ik_results):
+        """bench_vs_local's SLSQP from q0 per target, on the first targets of the batch."""
+        T = ik_results["T"][: self.sizes.slsqp]
+        for objective in ("min-norm", "sum-abs", "max-abs"):
+            best = np.asarray(ik_results[objective].objective_value)[: len(T)]
+            failed = worse = 0
+            t = time.perf_counter()
+            for i, target in enumerate(T):
+                q, ok = local_solve(self.arm, target, self.q0, objective)
+                failed += not ok
+                worse += ok and float(rd.objective_value(objective, q, self.q0)) > best[i] + 1e-9
+            t = (time.perf_counter() - t) / len(T)
+            share = f"failed {failed / len(T):.0%}, worse than the global {worse / len(T):.0%}"
+            note = f"mean over {len(T)} targets; {share}"
+            self.latency(f"baseline SLSQP {objective} (n = 3)", t, note=note)
+
+    # n-segment rows -------------------------------------------------------------------
+
+    def n_row(self, objective: str, n: int, goal=None, slow=False) -> Row:
+        name = f"{objective} n = {n} (far)"
+        if slow and self.skip_slow:
+            return self.skipped(name, LATENCY, goal)
+        s = self.sizes
+        n_used = n if s.max_n is None else min(n, s.max_n)
+        arm = presets.paper_arm(n_used)
+        q0 = q0_for(n_used)
+        T = far_targets(arm, q0, s.n_max_targets)
+        t, k = per_call(lambda target: rd.ik(arm, target, q0, objective), T, s.n_budget)
+        note = f"median over {k} far targets"
+        if n_used != n:
+            note += f" (smoke: n = {n_used})"
+        return self.latency(name, t, goal, note)
+
+    def n_rows(self):
+        mn = {
+            n: self.n_row("min-norm", n, 2e-3 if n == 100 else None, slow=n == 100)
+            for n in (4, 10, 30, 100)
+        }
+        self.ratio("min-norm t(100) / t(10)", mn[100], mn[10], 15)
+        for n in (10, 30):
+            sa = self.n_row("sum-abs", n, slow=n == 30)
+            self.ratio(f"sum-abs / min-norm, n = {n}", sa, mn[n], 3)
+
+
+def environment() -> dict[str, object]:
+    threads = {
+        k: os.environ[k] for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS") if k in os.environ
+    }
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "cpus": os.cpu_count(),
+        "machine": platform.machine(),
+        "blas_threads_env": threads,
+        "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--smoke", action="store_true", help="tiny sizes, one repeat (checks it runs)")
+    p.add_argument(
+        "--large", action="store_true", help=f"batch ik rows on {LARGE_BATCH:,} targets too"
+    )
+    p.add_argument("--skip-slow", action="store_true", help="skip sum-abs n = 30, min-norm n = 100")
+    p.add_argument("--repeat", type=int, default=None, help="repeats of the batch rows (median)")
+    p.add_argument("--json", metavar="FILE", help="save the table as JSON")
+    args = p.parse_args(argv)
+    sizes = SMOKE if args.smoke else FULL
+    if args.repeat is not None:
+        if args.repeat < 1:
+            p.error("--repeat must be at least 1")
+        sizes = Sizes(**{**asdict(sizes), "repeat": args.repeat})
+
+    env = environment()
+    start = time.perf_counter()
+    bench = Bench(sizes, args.skip_slow)
+    print("measuring (rows as they finish):", file=sys.stderr)
+    ik = bench.floor_and_ik(sizes.batch)
+    if args.large and not args.smoke:
+        bench.floor_and_ik(LARGE_BATCH, suffix=", 100k")
+    min_norm_rate = next(r.value for r in bench.rows if r.name == "batch ik min-norm")
+    bench.solve_rows(ik["T"], min_norm_rate)
+    bench.n_rows()
+    bench.slsqp_rows(ik)
+    elapsed = time.perf_counter() - start
+
+    print(
+        f"dualtriangle benchmarks{' (SMOKE: sizes not representative)' if args.smoke else ''}: "
+        f"python {env['python']}, numpy {env['numpy']}, scipy {env['scipy']}, {env['cpus']} CPUs, "
+        f"BLAS threads env {env['blas_threads_env'] or 'unset'}, {env['date_utc']} UTC"
+    )
+    print(
+        f"paper's arm, q0 = {presets.Q0}, targets p(q) for q uniform in +-{TARGET_FRACTION} of "
+        f"each joint limit (seed {SEED}); far: >= {FAR_FRACTION} reach from p(q0); "
+        f"batch rows median of {sizes.repeat}, floor of {sizes.floor_repeat}"
+    )
+    print("x floor: closed-form eq. (7) evaluations per target; x off: factor short of the goal")
+    print()
+    print(table(bench.rows))
+    print()
+    print(f"total {elapsed:.0f} s")
+    if args.json:
+        payload = {
+            "environment": env,
+            "smoke": args.smoke,
+            "sizes": asdict(sizes),
+            "elapsed_s": elapsed,
+            "rows": [asdict(r) for r in bench.rows],
+        }
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(payload, f, indent=2)
+            f.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
