@@ -48,6 +48,8 @@ from dualtriangle import redundancy as rd
 TARGET_FRACTION = 0.6
 #: "Far" targets of the n-segment rows: at least this fraction of the reach from p(q0).
 FAR_FRACTION = 0.5
+#: The extra linearized row's targets: p(q0 + dq), dq uniform in +-NEAR_FRACTION of the limits.
+NEAR_FRACTION = 0.05
 #: Seed of every draw (each row draws from its own generator seeded with it).
 SEED = 0
 #: Largest n the n-segment rows use under --smoke.
@@ -301,6 +303,18 @@ class Bench:
             self.rate(
                 f"batch ik {objective}{suffix}", count, t, goal, floor_goal, f"{label}, ok {ok:.0%}"
             )
+        if not suffix:
+            # the draw lands 3 of 4 steps beyond a limit, and every failure costs a
+            # message; the same row where every step lands inside (the case the issue's
+            # 1.5-2.9 M/s figure fits), for comparison
+            rng = np.random.default_rng(SEED)
+            dq = rng.uniform(-NEAR_FRACTION, NEAR_FRACTION, (count, 3)) * arm.joint_limits
+            T_near = kin.endpoint(arm, q0 + dq)
+            t, res = median_time(lambda: rd.ik(arm, T_near, q0, "linearized"), s.repeat)
+            note = (
+                f"{label} p(q0 + dq), dq in +-{NEAR_FRACTION} limit, ok {np.mean(res.success):.0%}"
+            )
+            self.rate("batch ik linearized, near q0", count, t, 3e6, 5, note)
         results["T"] = T
         return results
 
