@@ -278,17 +278,15 @@ class Bench:
     # n = 3 batch rows -----------------------------------------------------------------
 
     def floor_and_ik(self, count: int, suffix: str = "") -> dict[str, object]:
-        """The floor (only for the default size) and the four batch ik rows; the results."""
+        """The floor on ``count`` targets (the ratios of the rows after it use it) and the batch
+        ik rows on the same targets; their results."""
         s, arm, q0 = self.sizes, self.arm, self.q0
         q_true, T = draw(arm, count)
         label = f"{count:,} targets"
-        if not suffix:
-            branch = np.where(q_true[:, 2] >= 0, 1, -1)
-            t, _ = median_time(
-                lambda: kin.ik_given_q1(arm, T, q_true[:, 0], branch), s.floor_repeat
-            )
-            self.floor_rate = count / t
-            self.rate("floor: ik_given_q1 (eq. 7) batch", count, t, note=label)
+        branch = np.where(q_true[:, 2] >= 0, 1, -1)
+        t, _ = median_time(lambda: kin.ik_given_q1(arm, T, q_true[:, 0], branch), s.floor_repeat)
+        self.floor_rate = count / t
+        self.rate(f"floor: ik_given_q1 (eq. 7) batch{suffix}", count, t, note=label)
         goals = {  # (rate, floor ratio) from the issue
             "min-norm": (300e3, 50),
             "sum-abs": (100e3, 150),
@@ -437,7 +435,9 @@ def main(argv=None) -> int:
     print("measuring (rows as they finish):", file=sys.stderr)
     ik = bench.floor_and_ik(sizes.batch)
     if args.large and not args.smoke:
+        floor_rate = bench.floor_rate
         bench.floor_and_ik(LARGE_BATCH, suffix=", 100k")
+        bench.floor_rate = floor_rate  # the rows below run on the default batch
     min_norm_rate = next(r.value for r in bench.rows if r.name == "batch ik min-norm")
     bench.solve_rows(ik["T"], min_norm_rate)
     bench.n_rows()
