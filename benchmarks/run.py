@@ -269,8 +269,9 @@ class Bench:
         return self.add(Row(name, LATENCY, seconds, seconds * self.floor_rate, goal, note=note))
 
     def ratio(self, name, num: Row, den: Row, goal=None, note=""):
-        value = None if num.value is None or den.value is None else num.value / den.value
-        return self.add(Row(name, RATIO, value, goal=goal, note=note))
+        if num.value is None or den.value is None:
+            return self.add(Row(name, RATIO, None, goal=goal, note="needs a skipped row"))
+        return self.add(Row(name, RATIO, num.value / den.value, goal=goal, note=note))
 
     def skipped(self, name, unit, goal=None, note="skipped (--skip-slow)"):
         return self.add(Row(name, unit, None, goal=goal, note=note))
