@@ -225,12 +225,19 @@ UNEQUAL = Segment(a1=0.8, b1=1.0, a2=1.2, b2=0.9, k1=1.0, k2=1.5, L0=1.2)
 
 def mp_gradient_hessian(arm, q, rest, F, dps=50):
     """Gradient and Hessian of V by mpmath: spring lengths by the law of cosines in the angle
-    between the corner directions (q_lim - q for spring 1, q_lim + q for spring 2, with the
-    code's float q_lim and c_i), the end-point by eq. (6), derivatives by mpmath.diff."""
+    between the corner directions (q_lim - q for spring 1, q_lim + q for spring 2, with q_lim
+    and c_i of the exact geometry of the float parameters, as segment.py's reference), the
+    end-point by eq. (6), derivatives by mpmath.diff."""
     with mp.workdps(dps):
         segs = arm.segments
-        lim = [mp.mpf(s.joint_limit) for s in segs]
-        c = [(mp.mpf(s.c1), mp.mpf(s.c2)) for s in segs]
+        lim = [
+            mp.pi - mp.atan(mp.mpf(s.a1) / mp.mpf(s.b1)) - mp.atan(mp.mpf(s.a2) / mp.mpf(s.b2))
+            for s in segs
+        ]
+        c = [
+            (mp.hypot(mp.mpf(s.a1), mp.mpf(s.b1)), mp.hypot(mp.mpf(s.a2), mp.mpf(s.b2)))
+            for s in segs
+        ]
         ks = [(mp.mpf(s.k1), mp.mpf(s.k2)) for s in segs]
         r = [(mp.mpf(float(a)), mp.mpf(float(b))) for a, b in rest]
         ll = [mp.mpf(float(x)) for x in arm.link_lengths]

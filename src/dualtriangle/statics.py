@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike
 from scipy.integrate import BDF, LSODA
 from scipy.optimize import brentq
 
-from . import kinematics
+from . import kinematics, segment
 from .errors import (
     OK,
     Status,
@@ -159,10 +159,17 @@ class _Potential:
         self.k2 = np.array([s.k2 for s in segs]) / k
         c1 = np.array([s.c1 for s in segs]) / b
         c2 = np.array([s.c2 for s in segs]) / b
+        # the fold distances and c1 - c2 of the exact geometry, as segment.py computes them
+        # (segment._exact_constants): c1 - c2 of the rounded hypot values is wrong by up to its
+        # own size for almost equal triangles, and q_lim by a few 1e-16 rad, both of which
+        # matter next to the fold
+        exact = [segment._exact_constants(s.a1, s.b1, s.a2, s.b2) for s in segs]
+        self.lim_lo = np.array([e[0] for e in exact])
+        dc = np.array([e[1] for e in exact]) / b
         self.c = c1  # used where c1 == c2
         self.cc = c1 * c2
-        self.dsq = (c1 - c2) ** 2
-        self.equal = c1 == c2
+        self.dsq = dc**2
+        self.equal = dc == 0.0
         self.lim = arm.joint_limits
         self.l = arm.link_lengths / b
         n = arm.n
@@ -189,8 +196,8 @@ class _Potential:
         if hit is not None:
             return hit
         cc, k1, k2, r1, r2 = self.cc, self.k1, self.k2, self.r1, self.r2
-        d1 = self.lim - q  # theta_1 = pi - d1
-        d2 = self.lim + q  # theta_2 = pi - d2
+        d1 = (self.lim - q) + self.lim_lo  # theta_1 = pi - d1 (segment._fold)
+        d2 = (self.lim + q) + self.lim_lo  # theta_2 = pi - d2
         u1, u2 = np.sin(0.5 * d1), np.sin(0.5 * d2)  # cos(theta_i / 2)
         w1, w2 = np.cos(0.5 * d1), np.cos(0.5 * d2)  # sin(theta_i / 2)
         s1, s2 = np.sin(d1), np.sin(d2)  # sin(theta_i)

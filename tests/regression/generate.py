@@ -39,7 +39,9 @@ recorded fields by :func:`field`.
 The committed file was regenerated after issue 7 (its exact spring lengths and the simulator in
 the arm's own units change last bits: at most 4.4e-12 absolute in a flow that does not settle,
 otherwise rounding level, 1e-15 relative), and again after the ITP stall fix (a refinement
-that ends one ulp narrower: q of 9 of 334 cases moves by at most 1 ulp); the
+that ends one ulp narrower: q of 9 of 334 cases moves by at most 1 ulp), and after the
+simulator's potential took the exact fold distances and c1 - c2 of segment.py (rounding level,
+1.3e-11 in the flow that does not settle); the
 versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
 for the same machine and library versions.
 
