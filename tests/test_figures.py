@@ -558,7 +558,7 @@ def test_unequal_arm(monkeypatch, tmp_path):
 
 
 # --------------------------------------------------------------------------------------
-# arms that fail eq. (2): said in notes, no figure silently empty (contract item 6)
+# arms that fail eq. (2): said in notes, no figure silently empty
 
 # eq2_failing_arm (conftest): ``figures --a 0.5 --L0 1.0``, eq. (2) threshold
 # 2b(1 - (a/b)^2) = 2 (1 - 0.25) = 1.5 > L0

@@ -315,7 +315,7 @@ def control_inputs(arm: Manipulator, q: ArrayLike, tau: ArrayLike) -> ControlInp
     q, tau = np.broadcast_arrays(q, tau)
     # the per-segment verdict K_i <= 0 (segment.control_law's unstable_configuration) is not
     # the chain's: a tensile load can hold a chain with one K_i <= 0, so only the whole-chain
-    # Hessian judges stability (loads.potential_hessian, contract item 1)
+    # Hessian judges stability (docs/conventions.md, Statuses)
     laws = [
         segment._control_law(s, q[..., i], tau[..., i], judge_stability=False)
         for i, s in enumerate(arm.segments)

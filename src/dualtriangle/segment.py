@@ -971,7 +971,7 @@ def _control_law(seg: Segment, q, m_ext, *, judge_stability: bool = True) -> Con
     K = stiffness(seg, qs, rest)
     sens = K / dM_safe
     nonpos = np.any(rest <= 0.0, axis=-1) & ~beyond & ~singular
-    # K <= 0: the configuration produced is not stable under this torque (contract item 1)
+    # K <= 0: the configuration produced is not stable under this torque (conventions, Statuses)
     unstable = (K <= 0.0) & ~beyond & ~singular & ~nonpos
     if not judge_stability:
         unstable = np.zeros_like(unstable)

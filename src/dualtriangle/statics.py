@@ -132,7 +132,7 @@ class _Potential:
     b (with k b^2 = 1e-200 or 1e200 the plain values underflowed or overflowed in the norms).
 
     The formulas are those of :func:`segment.torque` / :func:`segment.stiffness` (eq. 1 and its
-    derivative), written without cancellation near the folds (conventions, contract item 8):
+    derivative), written without cancellation near the folds (docs/conventions.md, departure 15):
     with the distance to the fold ``d_1 = q_lim - q``, ``d_2 = q_lim + q``
     (``theta_i = pi - d_i``), ``u_i = cos(theta_i / 2) = sin(d_i / 2)`` and
     ``w_i = sin(theta_i / 2) = cos(d_i / 2)``,

@@ -29,7 +29,7 @@ def assert_minimum(arm, res, rest, F):
 
 
 # --------------------------------------------------------------------------------------
-# unstable_equilibrium and falls_to (contract item 2)
+# unstable_equilibrium and falls_to (docs/conventions.md, statics simulator)
 
 
 def test_issue_example_ends_on_a_saddle_and_falls_to_the_four_mirror_minima():
@@ -215,7 +215,7 @@ def test_huge_rest_lengths_are_solved_to_the_gradient_rounding_floor():
 
 
 # --------------------------------------------------------------------------------------
-# exact spring terms near the folds (contract item 8)
+# exact spring terms near the folds (docs/conventions.md, departure 15)
 
 
 ALMOST = Segment(a1=1.1, b1=1.0, a2=1.1000000000000003, b2=1.0, k1=1.0, k2=1.0, L0=2.5)

@@ -209,7 +209,7 @@ def test_simulate_unstable_equilibrium_and_where_it_falls(capsys):
 
 
 def test_figures_eq2_note(capsys, tmp_path, monkeypatch, matplotlib_agg):
-    # a/b = 0.5 with L0 = 1 fails eq. (2): make_figures says so (contract item 6), the CLI
+    # a/b = 0.5 with L0 = 1 fails eq. (2): make_figures says so in a note, the CLI
     # passes every note on to the JSON and stderr (the drawing itself is stubbed: it is
     # tested in test_figures)
     from dualtriangle import figures
