@@ -334,3 +334,16 @@ def test_computed_rest_lengths_beyond_the_input_range_are_solved_not_refused():
     assert np.max(sol.rest_lengths) > 1e6
     assert sol.status == "ok", sol.message
     assert sol.simulated.endpoint_error <= 1e-8
+
+
+def test_path_result_max_target_error_is_the_largest_over_solved_waypoints():
+    # eq. (16)'s one step lands off its target; the largest miss over the solved waypoints,
+    # recomputed here from the forward kinematics of each waypoint's q
+    arm = Manipulator.symmetric(3)
+    targets = line_path((5.9, 0.2), (5.0, 1.5), 6)
+    res = solve_path(arm, targets, q0=Q0, objective="linearized", simulate=False)
+    ok = np.asarray(res.success, dtype=bool)
+    assert ok.any()
+    miss = np.hypot(*(kin.endpoint(arm, res.q[ok]) - targets[ok]).T)
+    assert res.max_target_error == pytest.approx(miss.max(), rel=1e-12)
+    assert res.max_target_error > 1e-3  # the linearised step really misses

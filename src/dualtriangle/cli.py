@@ -1275,14 +1275,12 @@ def _run_path(arm, targets, force, q0, objective, out: Path, progress) -> _PathR
     finally:
         rows.close()
         progress.close()
-    te = np.asarray(res.target_error, dtype=float)[np.asarray(res.success, dtype=bool)]
-    te = te[np.isfinite(te)]
     summary = {
         "points": m,
         "solved": int(res.n_solved),
         "failed": dict(res.failures),
         "max_endpoint_error": res.max_endpoint_error,
-        "max_target_error": float(te.max()) if te.size else None,
+        "max_target_error": res.max_target_error,
         "file": str(out),
     }
     first = None

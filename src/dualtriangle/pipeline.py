@@ -779,6 +779,8 @@ class PathResult:
     max_endpoint_error : float
         Largest simulated end-point error over the solved waypoints; NaN when none was
         simulated (JSON: null).
+    max_target_error : float
+        Largest ``target_error`` over the solved waypoints; NaN when none was solved.
     summary : str
         The first failure, ``"waypoint i [x, y]: code: explanation"``, empty when every
         waypoint is solved.
@@ -805,6 +807,7 @@ class PathResult:
     n_failed: int
     failures: dict
     max_endpoint_error: float
+    max_target_error: float
     summary: str
 
     @property
@@ -922,6 +925,8 @@ def solve_path(
         failures[str(s)] = failures.get(str(s), 0) + 1
     ok_err = err[success & np.isfinite(err)]
     first = np.flatnonzero(~success)
+    terr = np.array([r.target_error for r in rows], dtype=float).reshape(N)
+    ok_te = terr[success & np.isfinite(terr)]
     summary = ""
     if first.size:
         i = int(first[0])
@@ -934,7 +939,7 @@ def solve_path(
         delta=stack("delta", (N, n)),
         rest_lengths=stack("rest_lengths", (N, n, 2)),
         endpoint=stack("endpoint", (N, 2)),
-        target_error=np.array([r.target_error for r in rows], dtype=float).reshape(N),
+        target_error=terr,
         stable=np.array([r.stable for r in rows], dtype=bool),
         hessian_eigenvalues=stack("hessian_eigenvalues", (N, n)),
         load_margin=np.array([r.load_margin for r in rows], dtype=float).reshape(N),
@@ -948,5 +953,6 @@ def solve_path(
         n_failed=int((~success).sum()),
         failures=failures,
         max_endpoint_error=float(ok_err.max()) if ok_err.size else np.nan,
+        max_target_error=float(ok_te.max()) if ok_te.size else np.nan,
         summary=summary,
     )
