@@ -383,3 +383,35 @@ def test_constraint_active_at_the_target_is_met():
     t = tr.quasistatic(ARM, Q0, q1, F, constraints=c)
     assert t.status == "transition_infeasible" and 0.99 < t.fraction < 1.0
     assert "violates rest_length_max:1:2" in t.message
+
+
+def test_transition_stops_where_the_straight_motion_first_touches_an_obstacle():
+    """An obstacle between two free configurations: the transition stops, naming it, where a
+    dense independent sweep of the outline's distance first falls to the clearance (this
+    raised before: the checker packed the obstacles without the arm)."""
+    from dualtriangle import obstacles as ob
+
+    qa, qb = Q0, Q0 + np.array([0.6, 0.0, 0.0])
+    mid = kinematics.endpoint(ARM, 0.5 * (qa + qb))
+    circle = ob.Circle(mid + np.array([0.0, 0.25]), 0.1)  # swept through by the last link
+    cons = constraints.Constraints.make(ARM, obstacles=[circle], clearance=0.01)
+    s = np.linspace(0.0, 1.0, 200_001)
+    d = ob.obstacle_distances(ARM, qa + s[:, None] * (qb - qa), [circle])[:, 0]
+    assert d[0] > 0.01 and d[-1] > 0.01 and d.min() < 0.0
+    s_first = s[np.argmax(d <= 0.01)]  # the first dense point that fails
+    out = tr.quasistatic(ARM, qa, qb, (0.0, 0.0), constraints=cons)
+    assert out.status == "transition_infeasible" and "obstacle:1" in out.message
+    # bisection to 1e-9 of the way, dense grid 5e-6: the stop lies within one grid cell
+    assert s_first - 5e-6 - 1e-9 <= out.fraction <= s_first + 1e-9
+    # the pipeline reports it too (solve with obstacles and a quasi-static transition)
+    sol = dt.solve(
+        ARM, kinematics.endpoint(ARM, qb), (0.0, 0.0), qa, obstacles=[circle], clearance=0.01,
+        transition="quasistatic",
+    )  # fmt: skip
+    # its own configuration may differ from qb; a stop is the obstacle's, an ok move keeps clear
+    assert sol.status in ("ok", "transition_infeasible"), sol.message
+    if sol.status == "ok":
+        d = ob.obstacle_distances(ARM, qa + s[::100, None] * (sol.q - qa), [circle])
+        assert d.min() > 0.005  # clearance minus the check's resolution
+    else:
+        assert "obstacle:1" in sol.message

@@ -154,7 +154,7 @@ class _Checker:
             np.asarray(tb.limits, dtype=float),
             np.asarray(c.joint_lo, dtype=float),
             np.asarray(c.joint_hi, dtype=float),
-            _constraints.params(c),
+            _constraints.params(c, arm),
         )
         self.tb = tb
         self.g = np.empty(self.lay.size)
@@ -238,7 +238,8 @@ def quasistatic(
         Every commanded configuration checked on the way (q0 itself, the :data:`SUBSAMPLES`
         points of every step, q1 itself at the end) must also satisfy these
         (:func:`constraints.constraint_values` with :func:`constraints.feasible_mask`'s
-        inequalities: rest-length bounds, min_stiffness, min_load_margin, joint ranges).
+        inequalities: rest-length bounds, min_stiffness, min_load_margin, joint ranges,
+        obstacles and self-collision with the arm's outline).
         None (the default): realisable is enough, the transition of before, bit for bit.
 
     Returns
