@@ -274,6 +274,50 @@ def test_batch_equals_one_by_one_and_the_progress_path_bit_for_bit():
         assert all(c[1] == len(T) * m for c in calls) and all(c[2] >= 0 for c in calls)
 
 
+def _abandoned_starts(arm, T, q0, name):
+    """Starts the batch solver abandons (fewer iterations than the same start run to the
+    end), replaying its order: each start against the best certified objective before it."""
+    from dualtriangle import _chain_ik as ck
+
+    code = ck.OBJECTIVE_CODES[name]
+    l, b0, qmax, lim = rd._chain_arrays(arm)
+    q0c = np.ascontiguousarray(q0, dtype=float)
+    starts = np.empty((ck.N_STARTS, arm.n))
+    valid = np.empty(ck.N_STARTS, dtype=bool)
+    q = np.empty(arm.n)
+    abandoned = 0
+    for target in np.atleast_2d(T) / arm.length_scale:
+        ck.target_starts(code, l, b0, qmax, q0c, target, starts, valid)
+        best = np.inf
+        for k in np.flatnonzero(valid):
+            args = (code, l, b0, qmax, lim, q0c, target, starts[k], rd.REACH_TOL, q)
+            ok, f, nit = ck.run_start(*args)
+            nit_pruned = ck._run_start(*args, best)[2]
+            abandoned += nit_pruned < nit
+            if ok and (best == np.inf or ck.better(f, best)):
+                best = f
+    return abandoned
+
+
+def test_abandoned_starts_never_change_the_answer():
+    # the batch / single-target solver abandons a start whose path is estimated to end
+    # above the best earlier start (PRUNE_SAFETY); the progress path runs every start to the
+    # end and picks the best the same way (exhaustive): equal bit for bit on a seeded
+    # sample in which starts are abandoned
+    abandoned = 0
+    for n, count in ((4, 24), (10, 10), (30, 4)):
+        arm = Manipulator.symmetric(n)
+        q0 = q0_for(n)
+        T = far_targets(arm, q0, count, seed=100 + n)
+        for name in EXACT:
+            pruned = rd.ik(arm, T, q0, name)
+            full = rd.ik(arm, T, q0, name, progress=lambda i, m, nit: None)
+            np.testing.assert_array_equal(pruned.q, full.q)
+            np.testing.assert_array_equal(pruned.objective_value, full.objective_value)
+            abandoned += _abandoned_starts(arm, T, q0, name)
+    assert abandoned > 0
+
+
 def test_progress_exception_stops_the_solve():
     arm = Manipulator.symmetric(6)
     q0 = q0_for(6)

@@ -40,6 +40,11 @@ joints moved from q0, all of them moved by the same amount, or joints 2..n-2 ben
 with joint 1 aiming at T; the last two joints from the two-link closed form (eq. 7) on both
 elbows. Slots the scan leaves empty (long chains) get aimed uniform bends. The best
 admissible certified optimum wins (ties within 1e-12 (1 + f) go to the earlier start).
+:func:`solve_target` (and so the batch) abandons a start early when a converged stage of its
+path estimates that it ends above the best earlier start (PRUNE_SAFETY says how and why);
+:func:`run_start` runs a start to the end. The rule only skips work: where it holds, a start
+abandoned would not have won, so the answer is that of all starts run to the end (measured
+bit for bit; not a proof: the estimate is a local one).
 
 Everything works in units of b (lengths divided by ``arm.length_scale``) on float64 arrays.
 """
@@ -79,6 +84,22 @@ ID_TOL = 1e-4
 #: from its limit at eps = 1e-6 was measured for an optimum on the limit); a wrong guess is
 #: released by the multiplier check.
 ID_TOL_BOUND = 1e-3
+#: Pruning of starts (solve_target): a start is abandoned at the end of a converged stage
+#: (KKT residual <= STAGE_KAPPA eps, so also |p - T| <= STAGE_KAPPA eps) with eps <=
+#: PRUNE_EPS when f(q) - PRUNE_SAFETY (|mu| |p - T| + BARRIER_TERMS n eps) is above the best
+#: certified objective of the earlier starts. Why: near a local optimum x* the central path
+#: has f(x(eps)) - f(x*) ~ (number of log terms) eps (each log barrier's multiplier times its
+#: slack is eps: the duality-gap bound of convex interior-point methods, locally), and moving
+#: onto p = T changes f by about mu . (p - T). The problem is not convex, so this is an
+#: estimate, not a bound: PRUNE_SAFETY is its margin. Measured against all starts run to the
+#: end (tests/test_redundancy_general.py, and NOTES-chain.md): the same answer bit for bit on
+#: every target; factor 1 already lost none on 3,000 starts, stages with eps 0.1 (|p - T| up
+#: to 1 b) did.
+PRUNE_EPS = 0.02
+PRUNE_SAFETY = 3.0
+#: Log terms per joint of F_eps per objective (min-norm: the two bounds; sum-abs: the bounds
+#: and the two of ``|d| <= z``; max-abs: the bounds and the two of ``|d| <= t``).
+BARRIER_TERMS = (2, 4, 4)
 #: Steps keep this fraction of the distance to a bound (fraction-to-boundary rule).
 FRACTION_TO_BOUNDARY = 0.99
 #: Constraint violation (b) above which the barrier phase takes Gauss-Newton steps (no
@@ -252,18 +273,68 @@ def _solve_h(m, dd, ee, r, x, y):
 
 
 @kernel
+def _solve_h3(m, dd, ee, r1, r2, r3, x1, x2, x3, y1, y2, y3):
+    """:func:`_solve_h` for three right-hand sides at once: the same operations in the same
+    order for each (so bit for bit the same x), interleaved, so that the three serial
+    recurrences overlap in the pipeline instead of waiting on each other's latency."""
+    for k in range(m):
+        if k + 1 < m:
+            a1 = r1[k] - r1[k + 1]
+            a2 = r2[k] - r2[k + 1]
+            a3 = r3[k] - r3[k + 1]
+        else:
+            a1 = r1[k] - 0.0
+            a2 = r2[k] - 0.0
+            a3 = r3[k] - 0.0
+        if k > 0:
+            e = ee[k - 1]
+            a1 -= e * y1[k - 1]
+            a2 -= e * y2[k - 1]
+            a3 -= e * y3[k - 1]
+        y1[k] = a1
+        y2[k] = a2
+        y3[k] = a3
+    for k in range(m):
+        y1[k] /= dd[k]
+        y2[k] /= dd[k]
+        y3[k] /= dd[k]
+    for k in range(m - 2, -1, -1):
+        y1[k] -= ee[k] * y1[k + 1]
+        y2[k] -= ee[k] * y2[k + 1]
+        y3[k] -= ee[k] * y3[k + 1]
+    p1 = 0.0
+    p2 = 0.0
+    p3 = 0.0
+    for k in range(m):
+        x1[k] = y1[k] - p1
+        x2[k] = y2[k] - p2
+        x3[k] = y3[k] - p3
+        p1 = y1[k]
+        p2 = y2[k]
+        p3 = y3[k]
+
+
+@kernel
+def _border(m, bvec, hb, schur, r, x):
+    """Completes ``x = H^-1 r`` (x holding the unbordered solve) for the bordered Hessian
+    ``[H b; b^T beta]``, with ``hb = H^-1 b`` and the Schur complement ``schur = beta - b .
+    hb``."""
+    bx = 0.0
+    for k in range(m):
+        bx += bvec[k] * x[k]
+    xt = (r[m] - bx) / schur
+    for k in range(m):
+        x[k] -= hb[k] * xt
+    x[m] = xt
+
+
+@kernel
 def _solve_z(m, has_t, dd, ee, y, bvec, hb, schur, r, x):
     """``x = H^-1 r`` for the (bordered, if has_t) Hessian: H, or ``[H b; b^T beta]`` with
     ``hb = H^-1 b`` and the Schur complement ``schur = beta - b . hb``."""
     _solve_h(m, dd, ee, r, x, y)
     if has_t:
-        bx = 0.0
-        for k in range(m):
-            bx += bvec[k] * x[k]
-        xt = (r[m] - bx) / schur
-        for k in range(m):
-            x[k] -= hb[k] * xt
-        x[m] = xt
+        _border(m, bvec, hb, schur, r, x)
 
 
 @kernel
@@ -288,19 +359,26 @@ def _mul_z(m, has_t, W, cc, bvec, beta, x, out):
 #: Iterative-refinement passes of the KKT solve (the range-space form loses the digits that
 #: a nearly singular W + G costs; one or two passes restore them).
 REFINE = 2
+#: Rows of the KKT solve's workspace (``work`` of :func:`_kkt`, each of length n + 1).
+KKT_WORK_ROWS = 11
 
 
 @kernel
-def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine):
+def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine, minimum_only):
     """Newton step of ``min grad . z + z^T H z / 2  s.t.  A z = r`` (eq. 14 with curvature).
 
     z holds the m structured variables then, if has_t, t (H bordered by bvec, beta). Solved
     in the range-space form of eq. (15) (three solves with H, a 2 x 2 Schur complement) with
     ``refine`` passes of iterative refinement (REFINE in the finish; the path's steps need
-    none).
+    none). ``work`` is (KKT_WORK_ROWS, >= m + 1).
     Returns (ok, mu1, mu2, neg) with neg the negative eigenvalues of the KKT matrix beyond the
     two of a minimum (0 when the reduced Hessian is positive definite); ok False when a pivot
-    or a Schur complement is singular.
+    or a Schur complement is singular. With ``minimum_only`` (the caller has no use for a
+    step that is not a minimum's: the barrier phase's inertia correction) a factorisation
+    with three or more negative pivots returns at once, with ok True, the step and mu unset
+    and neg >= 1: the 2 x 2 Schur complement removes at most two (neg = negative pivots +
+    positive eigenvalues of the Schur complement - 2), so the full solve would report a
+    neg >= 1 as well.
     """
     dd = work[0]
     ee = work[1]
@@ -311,9 +389,13 @@ def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine)
     hb = work[6]
     rs = work[7]
     hv = work[8]
+    y2 = work[9]
+    y3 = work[10]
     negh = _factor(m, W, cc, dd, ee)
     if negh < 0:
         return False, 0.0, 0.0, 0
+    if minimum_only and negh >= 3:
+        return True, 0.0, 0.0, negh - 2
     mt = m + 1 if has_t else m
     schur = 1.0
     if has_t:
@@ -325,8 +407,15 @@ def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine)
             return False, 0.0, 0.0, 0
         if schur < 0.0:
             negh += 1
-    _solve_z(m, has_t, dd, ee, y, bvec, hb, schur, A1, h1)
-    _solve_z(m, has_t, dd, ee, y, bvec, hb, schur, A2, h2)
+    for k in range(mt):
+        delta[k] = 0.0
+        rs[k] = grad[k]
+    # the three solves with H of the first pass at once: A1 -> h1, A2 -> h2, grad -> hg
+    _solve_h3(m, dd, ee, A1, A2, rs, h1, h2, hg, y, y2, y3)
+    if has_t:
+        _border(m, bvec, hb, schur, A1, h1)
+        _border(m, bvec, hb, schur, A2, h2)
+        _border(m, bvec, hb, schur, rs, hg)
     s11 = 0.0
     s12 = 0.0
     s22 = 0.0
@@ -340,14 +429,12 @@ def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine)
     npos = (2 if s11 + s22 > 0.0 else 0) if det > 0.0 else 1
     mu1 = 0.0
     mu2 = 0.0
-    for k in range(mt):
-        delta[k] = 0.0
-        rs[k] = grad[k]
     e1 = r1
     e2 = r2
     for _pass in range(refine + 1):
         # correction of (delta, mu) for the residuals (rs: gradient part, e: constraint part)
-        _solve_z(m, has_t, dd, ee, y, bvec, hb, schur, rs, hg)
+        if _pass > 0:
+            _solve_z(m, has_t, dd, ee, y, bvec, hb, schur, rs, hg)
         b1 = e1
         b2 = e2
         for k in range(mt):
@@ -418,9 +505,22 @@ def _soc(n, A1, A2, delta, alpha, e1, e2, out):
 
 
 @kernel
-def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
+def _lower_estimate(obj, q, q0, mu1, mu2, c1, c2, eps):
+    """What the objective of the local optimum this start's path leads to is estimated not
+    to fall below, from a converged stage of the path (see PRUNE_SAFETY): f(q) minus
+    PRUNE_SAFETY times (|mu| |p - T| + BARRIER_TERMS n eps)."""
+    n = q.shape[0]
+    gap = math.hypot(mu1, mu2) * math.hypot(c1, c2) + BARRIER_TERMS[obj] * n * eps
+    return objective(obj, q, q0) - PRUNE_SAFETY * gap
+
+
+@kernel
+def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent):
     """Interior-point path from q (strictly inside), eps from eps_start to eps_end. Updates q
-    in place; returns (t, mu1, mu2, eps, iterations)."""
+    in place; returns (t, mu1, mu2, eps, iterations, pruned): pruned when a converged stage
+    with eps <= PRUNE_EPS gave a lower estimate (:func:`_lower_estimate`) above
+    ``incumbent`` (the best objective found by earlier starts; inf: never), at which point
+    the path stops."""
     n = q.shape[0]
     tx = np.empty(n)
     ty = np.empty(n)
@@ -437,7 +537,7 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
     qt = np.empty(n)
     sx = np.empty(n)
     sy = np.empty(n)
-    work = np.empty((9, n + 1))
+    work = np.empty((KKT_WORK_ROWS, n + 1))
     has_t = obj == MAX_ABS
     eps = eps_start
     px, py = _chain(l, b0, q, tx, ty)
@@ -459,6 +559,10 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
     mu2 = (j11 * v2 - j12 * v1) / det if det > 0.0 else 0.0
     it = 0
     stage_it = 0
+    # F_eps at the current (q, t, eps) when known: the accepted trial point's value is reused
+    # (the same function of the same arguments, so the same bits as evaluating it again)
+    f_cur = 0.0
+    f_known = False
     while it < MAX_BARRIER_ITER:
         c1 = px - T[0]
         c2 = py - T[1]
@@ -468,12 +572,20 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
             res = max(res, abs(g[i] - (-mu1 * ty[i] + mu2 * tx[i])))
         if has_t:
             res = max(res, abs(gt))
-        if res <= STAGE_KAPPA * eps or stage_it >= STAGE_ITER:
+        converged = res <= STAGE_KAPPA * eps
+        if converged or stage_it >= STAGE_ITER:
+            if (
+                converged
+                and eps <= PRUNE_EPS
+                and _lower_estimate(obj, q, q0, mu1, mu2, c1, c2, eps) > incumbent
+            ):
+                return t, mu1, mu2, eps, it, True
             if eps <= eps_end:
                 break
             eps = max(eps_end, min(EPS_SHRINK * eps, eps**1.5))
             stage_it = 0
             gt, beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
+            f_known = False
             continue
         it += 1
         stage_it += 1
@@ -498,7 +610,7 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
             for i in range(n):
                 Wt[i] = W[i] + tau
             ok, m1, m2, neg = _kkt(
-                n, has_t, Wt, cc, bt, beta + tau, A1, A2, grad, -c1, -c2, delta, work, 0
+                n, has_t, Wt, cc, bt, beta + tau, A1, A2, grad, -c1, -c2, delta, work, 0, True
             )
             if ok and neg == 0:
                 break
@@ -511,7 +623,7 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
         dt = delta[n] if has_t else 0.0
         nu = 2.0 * math.hypot(m1, m2) + 1e-3
         cnorm = math.hypot(c1, c2)
-        f0 = _barrier_value(obj, q, t, q0, qmax, eps)
+        f0 = f_cur if f_known else _barrier_value(obj, q, t, q0, qmax, eps)
         phi0 = f0 + nu * cnorm
         slope = -nu * cnorm
         for i in range(n):
@@ -524,14 +636,14 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
             _max_step(obj, q, t, q0, qmax, delta, dt), MAX_STEP / dmax if dmax > 0.0 else 1.0
         )
         accepted = False
+        f_trial = 0.0
         for _k in range(MAX_HALVINGS):
             for i in range(n):
                 qt[i] = q[i] + alpha * delta[i]
             tt = t + alpha * dt
             pxa, pya = _chain(l, b0, qt, sx, sy)
-            phi1 = _barrier_value(obj, qt, tt, q0, qmax, eps) + nu * math.hypot(
-                pxa - T[0], pya - T[1]
-            )
+            f_trial = _barrier_value(obj, qt, tt, q0, qmax, eps)
+            phi1 = f_trial + nu * math.hypot(pxa - T[0], pya - T[1])
             if phi1 <= phi0 + ARMIJO * alpha * slope:
                 accepted = True
                 break
@@ -543,9 +655,8 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
                     for i in range(n):
                         qt[i] = q[i] + soc[i]
                     pxa, pya = _chain(l, b0, qt, sx, sy)
-                    phi2 = _barrier_value(obj, qt, tt, q0, qmax, eps) + nu * math.hypot(
-                        pxa - T[0], pya - T[1]
-                    )
+                    f_trial = _barrier_value(obj, qt, tt, q0, qmax, eps)
+                    phi2 = f_trial + nu * math.hypot(pxa - T[0], pya - T[1])
                     if phi2 <= phi0 + ARMIJO * alpha * slope:
                         accepted = True
                         break
@@ -557,9 +668,16 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end):
         t = tt
         mu1 += alpha * (m1 - mu1)
         mu2 += alpha * (m2 - mu2)
-        px, py = _chain(l, b0, q, tx, ty)
+        # the accepted trial's end-point, tails and F_eps are those of the new q (sx, sy were
+        # last written by the trial accepted): swap instead of evaluating them again
+        px = pxa
+        py = pya
+        tx, sx = sx, tx
+        ty, sy = sy, ty
+        f_cur = f_trial
+        f_known = True
         gt, beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
-    return t, mu1, mu2, eps, it
+    return t, mu1, mu2, eps, it, False
 
 
 # --------------------------------------------------------------------------------------
@@ -601,7 +719,7 @@ def _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, init_mu, max_iter):
     A2 = np.empty(n + 1)
     grad = np.empty(n + 1)
     delta = np.empty(n + 1)
-    work = np.empty((9, n + 1))
+    work = np.empty((KKT_WORK_ROWS, n + 1))
     for i in range(n):
         d = q[i] - q0[i]
         sgn[i] = 1.0 if d >= 0.0 else -1.0
@@ -748,7 +866,7 @@ def _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, init_mu, max_iter):
                 A2[m] = a2t
                 grad[m] = 1.0
             ok, m1, m2, neg = _kkt(
-                m, has_t, W, cc, bvec, beta, A1, A2, grad, -c1, -c2, delta, work, REFINE
+                m, has_t, W, cc, bvec, beta, A1, A2, grad, -c1, -c2, delta, work, REFINE, False
             )
             if not ok:
                 return False, nit
@@ -851,6 +969,13 @@ def _admissible(l, b0, lim, T, q, tol_c):
 def run_start(obj, l, b0, qmax, lim, q0, T, start, tol_c, q):
     """The local solver from one start: barrier phase, exact finish, admissibility.
     Writes the point into q; returns (certified admissible KKT point, objective, iterations)."""
+    return _run_start(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, np.inf)
+
+
+@kernel
+def _run_start(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent):
+    """:func:`run_start`, abandoned (returns not certified) when its path's lower estimate
+    exceeds ``incumbent`` (see PRUNE_SAFETY; inf: run to the end)."""
     n = q.shape[0]
     t = 0.0
     for i in range(n):
@@ -859,7 +984,11 @@ def run_start(obj, l, b0, qmax, lim, q0, T, start, tol_c, q):
     t = 1.05 * t + 1e-2  # max-abs: strictly above every |d_i|
     # the finish certifies its point, so it is tried even where the path stopped early
     # (rounding can stall the merit function near EPS_END)
-    t, mu1, mu2, _eps, it = _barrier_phase(obj, l, b0, qmax, q0, T, q, t, EPS_START, EPS_END[obj])
+    t, mu1, mu2, _eps, it, pruned = _barrier_phase(
+        obj, l, b0, qmax, q0, T, q, t, EPS_START, EPS_END[obj], incumbent
+    )
+    if pruned:
+        return False, objective(obj, q, q0), it
     ok, it2 = _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, False, FINISH_ITER)
     ok = ok and _admissible(l, b0, lim, T, q, tol_c)
     return ok, objective(obj, q, q0), it + it2
@@ -914,12 +1043,13 @@ def _combine(obj, base, d):
 
 
 @kernel
-def _scan_point(obj, l, b0, qmax, q0, T, P, phi, fam, j, s, elbow):
-    """Objective of scanned configuration (fam 0: joint j at grid value s, others at q0;
-    fam 1: joints 1..n-2 all moved by the same grid value s; fam 2: joints 2..n-2 bent by it,
-    joint 1 aiming at T) completed by eq. (7); inf where
-    it does not exist or leaves START_FRACTION of the bounds. Returns (value, q_{n-1}, q_n,
-    kappa)."""
+def _scan_head(obj, l, b0, qmax, q0, T, P, phi, fam, j, s):
+    """The first n - 2 joints of scanned configuration s of a scan line (fam 0: joint j at
+    grid value s, others at q0; fam 1: joints 1..n-2 all moved by the same grid value s;
+    fam 2: joints 2..n-2 bent by it, joint 1 aiming at T). Returns (ok, base, px, py,
+    phi_prev, kappa): ok False where a joint leaves START_FRACTION of its bound; base the
+    objective of these joints, (px, py) joint n-1, phi_prev the angle of link n - 2, kappa
+    the line's parameter. Independent of the elbow, so both elbows share it."""
     n = q0.shape[0]
     u = (s + 0.5) / SCAN_VALUES * 2.0 - 1.0  # in (-1, 1)
     if fam == 0:
@@ -945,14 +1075,14 @@ def _scan_point(obj, l, b0, qmax, q0, T, P, phi, fam, j, s, elbow):
         for i in range(n - 2):
             qi = 0.0 if i == 0 else kappa
             if not abs(qi) < START_FRACTION * qmax[i]:
-                return np.inf, 0.0, 0.0, kappa
+                return False, 0.0, 0.0, 0.0, 0.0, kappa
             ph += qi
             px += l[i] * math.cos(ph)
             py += l[i] * math.sin(ph)
         rho = math.atan2(T[1], T[0] - b0) - math.atan2(py, px)
         rho = math.pi - ((math.pi - rho) % (2.0 * math.pi))
         if not abs(rho) < START_FRACTION * qmax[0]:
-            return np.inf, 0.0, 0.0, kappa
+            return False, 0.0, 0.0, 0.0, 0.0, kappa
         cr = math.cos(rho)
         sr = math.sin(rho)
         px, py = b0 + cr * px - sr * py, sr * px + cr * py
@@ -969,20 +1099,28 @@ def _scan_point(obj, l, b0, qmax, q0, T, P, phi, fam, j, s, elbow):
         for i in range(n - 2):
             qi = q0[i] + kappa
             if not abs(qi) < START_FRACTION * qmax[i]:
-                return np.inf, 0.0, 0.0, kappa
+                return False, 0.0, 0.0, 0.0, 0.0, kappa
             ph += qi
             px += l[i] * math.cos(ph)
             py += l[i] * math.sin(ph)
             base = _combine(obj, base, kappa)
         phi_prev = ph
+    return True, base, px, py, phi_prev, kappa
+
+
+@kernel
+def _scan_complete(obj, l, qmax, q0, T, base, px, py, phi_prev, elbow):
+    """A scanned head completed by eq. (7) on one elbow: (value, q_{n-1}, q_n), value inf
+    where the completion does not exist or leaves START_FRACTION of the bounds."""
+    n = q0.shape[0]
     ok, qa, qb = _two_link(l[n - 2], l[n - 1], px, py, phi_prev, T, elbow)
     if not ok:
-        return np.inf, 0.0, 0.0, kappa
+        return np.inf, 0.0, 0.0
     if not (abs(qa) < START_FRACTION * qmax[n - 2] and abs(qb) < START_FRACTION * qmax[n - 1]):
-        return np.inf, 0.0, 0.0, kappa
+        return np.inf, 0.0, 0.0
     v = _combine(obj, base, qa - q0[n - 2])
     v = _combine(obj, v, qb - q0[n - 1])
-    return v, qa, qb, kappa
+    return v, qa, qb
 
 
 @kernel
@@ -1012,16 +1150,45 @@ def target_starts(obj, l, b0, qmax, q0, T, starts, valid):
     best_s = np.zeros(SCAN_STARTS, np.int64)
     best_e = np.zeros(SCAN_STARTS)
     vals = np.empty(SCAN_VALUES)
+    # the heads (first n - 2 joints) of one scan line, shared by both elbows
+    head_ok = np.empty(SCAN_VALUES, np.bool_)
+    head_base = np.empty(SCAN_VALUES)
+    head_px = np.empty(SCAN_VALUES)
+    head_py = np.empty(SCAN_VALUES)
+    head_phi = np.empty(SCAN_VALUES)
     n_free = n - 2
     n_lines = min(n_free, SCAN_JOINTS)
     for fam in range(3):
         for jj in range(n_lines if fam == 0 else 1):
             # joints spread evenly over 0 .. n-3
             j = (jj * (n_free - 1)) // (n_lines - 1) if n_lines > 1 else 0
+            for s in range(SCAN_VALUES):
+                ok_s, base_s, px_s, py_s, phi_s, _kappa = _scan_head(
+                    obj, l, b0, qmax, q0, T, P, phi, fam, j, s
+                )
+                head_ok[s] = ok_s
+                head_base[s] = base_s
+                head_px[s] = px_s
+                head_py[s] = py_s
+                head_phi[s] = phi_s
             for e in range(2):
                 elbow = 1.0 if e == 0 else -1.0
                 for s in range(SCAN_VALUES):
-                    vals[s] = _scan_point(obj, l, b0, qmax, q0, T, P, phi, fam, j, s, elbow)[0]
+                    vals[s] = np.inf
+                    if head_ok[s]:
+                        v_s, _qa, _qb = _scan_complete(
+                            obj,
+                            l,
+                            qmax,
+                            q0,
+                            T,
+                            head_base[s],
+                            head_px[s],
+                            head_py[s],
+                            head_phi[s],
+                            elbow,
+                        )
+                        vals[s] = v_s
                 for s in range(SCAN_VALUES):
                     v = vals[s]
                     if not v < np.inf:
@@ -1052,9 +1219,10 @@ def target_starts(obj, l, b0, qmax, q0, T, starts, valid):
             continue
         fam = best_fam[k]
         j = best_j[k]
-        _v, qa, qb, kappa = _scan_point(
-            obj, l, b0, qmax, q0, T, P, phi, fam, j, best_s[k], best_e[k]
+        _ok, base, px, py, phi_prev, kappa = _scan_head(
+            obj, l, b0, qmax, q0, T, P, phi, fam, j, best_s[k]
         )
+        _v, qa, qb = _scan_complete(obj, l, qmax, q0, T, base, px, py, phi_prev, best_e[k])
         for i in range(n - 2):
             if fam == 2:
                 starts[1 + k, i] = kappa if i > 0 else 0.0
@@ -1102,7 +1270,8 @@ def solve_target(obj, l, b0, qmax, lim, q0, T, tol_c, q_out):
     for k in range(N_STARTS):
         if not valid[k]:
             continue
-        ok, f, _nit = run_start(obj, l, b0, qmax, lim, q0, T, starts[k], tol_c, q)
+        # a start whose path is estimated to end above the best so far is abandoned early
+        ok, f, _nit = _run_start(obj, l, b0, qmax, lim, q0, T, starts[k], tol_c, q, best)
         if ok and (not found or better(f, best)):
             found = True
             best = f
