@@ -93,8 +93,10 @@ ID_TOL_BOUND = 1e-3
 #: onto p = T changes f by about mu . (p - T). The problem is not convex, so this is an
 #: estimate, not a bound: PRUNE_SAFETY is its margin. Measured against all starts run to the
 #: end (tests/test_redundancy_general.py, and NOTES-chain.md): the same answer bit for bit on
-#: every target; factor 1 already lost none on 3,000 starts, stages with eps 0.1 (|p - T| up
-#: to 1 b) did.
+#: every target. In the measurement that chose the constants (2,870 starts, n = 4-100, every
+#: objective) factor 1 lost no winner on converged stages; unconverged ones (far from p = T,
+#: the multiplier estimate poor) did. PRUNE_EPS keeps the rule off the first stage (eps =
+#: 0.1), where a converged stage can still be 0.6 b from T.
 PRUNE_EPS = 0.02
 PRUNE_SAFETY = 3.0
 #: Log terms per joint of F_eps per objective (min-norm: the two bounds; sum-abs: the bounds
