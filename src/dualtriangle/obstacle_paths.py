@@ -68,7 +68,36 @@ optimum is approached as ``samples`` grows. Steps whose largest joint motion exc
 pipeline inserts a quasi-static transition there; the collision check here is the same for
 them (sub-steps of ``check_step``).
 
-n >= 4 is not yet supported (DualTriangleError ``invalid_parameters``, "not yet").
+n >= 4 (the solution set of one target is (n - 2)-dimensional; :func:`_dp_general`): the
+layers are built waypoint by waypoint, interleaved with the dynamic programming. The
+candidate nodes of waypoint k are (a) the greedy chain's configuration (as for n = 3), (b)
+every kept node of the previous solved layer (q0 for the first) projected onto target k by
+damped Newton steps on ``p(q) = T_k`` with the minimum-norm correction
+``dq = J^T (J J^T)^-1 (T_k - p(q))`` (:func:`_project`: a node near its parent, so the edge
+from it is short), (c) ``samples`` random configurations (free angles q_1 .. q_{n-2} uniform
+in the joint box, the last two joints in closed form, eq. (7) for the two-link tail, both
+elbows) and (d) ``samples`` local ones (the cheapest quarter of the previous kept layer,
+perturbed by normal noise of :data:`LOCAL_SPREAD` rad per joint, projected); every candidate
+reaches its target to 1e-12 b (checked: ``|p(q) - T_k| <= 1e-12 b``, else dropped) and is
+feasible (:func:`constraints.feasible_mask`). The same lazy relaxation (:func:`_relax`) and
+motion check (:func:`check_motion`: the lever arms and the missed penetration hold for any
+n) give every candidate its cost; the reachable ones are then capped at ``max_nodes``
+(:data:`MAX_NODES`): the greedy node, the ``max_nodes // 2`` cheapest, then a farthest-point
+spread in joint space (:func:`_spread`). The random draws come from
+``numpy.random.default_rng(seed)``: the plan is reproducible for a given seed. A target
+outside the workspace annulus (:func:`redundancy.workspace_radii`, 1e-12 b) is
+``unreachable``; one with no feasible candidate ``collision`` / ``infeasible`` from the
+feasible resolution's blocking names.
+
+What n >= 4 guarantees: every returned configuration reaches its target to 1e-12 b and is
+feasible; every straight motion between consecutive configurations (q0 first) is checked
+exactly as for n = 3 (collision-free with more than ``clearance - missed`` (= clearance / 2
+by default) at every point, the other constraints at the sub-steps); the cost is the
+minimum over the paths through the kept nodes (exact dynamic programming on that pruned,
+sampled graph: a node dropped by the cap is not revisited), so it is at most the greedy
+chain's cost when the greedy chain's motion passes the check (its nodes are always kept),
+but it is NOT the global optimum over the continuous solution sets, and a waypoint the
+sampled graph cannot reach is ``motion_blocked`` even if some collision-free motion exists.
 """
 
 from __future__ import annotations
@@ -91,6 +120,7 @@ from .obstacles import distances_one
 
 __all__ = [
     "DEFAULT_STEP_NO_CLEARANCE",
+    "MAX_NODES",
     "SAMPLES",
     "ObstaclePath",
     "check_motion",
@@ -112,6 +142,14 @@ _BATCH_POINTS = 200_000
 PROBES = 16
 #: First-pass stride of the edge check (every 8th sub-step, then the rest).
 _STRIDE = 8
+#: n >= 4: the most nodes kept per waypoint after its dynamic-programming step (the layer cap).
+MAX_NODES = 256
+#: n >= 4: random draws of the free angles q_1 .. q_{n-2} per kept random node (rejection).
+_DRAWS = 16
+#: n >= 4: standard deviation (rad) of the perturbations of the local samples.
+LOCAL_SPREAD = 0.15
+#: n >= 4: Newton iterations of a projection onto the next target (it converges in 3-6).
+_NEWTON_ITER = 30
 
 OBJECTIVES = ("min-norm", "sum-abs", "max-abs")
 
@@ -393,6 +431,101 @@ def _nodes(arm, target, F, c, lay, samples):
     return Q[C.feasible_mask(g, lay)], True
 
 
+def _joint_box(arm: Manipulator, c: Constraints) -> tuple[np.ndarray, np.ndarray]:
+    """The open joint box (n,) of the limits and the ranges, LIMIT_MARGIN inside the limits."""
+    lim = np.asarray(arm.joint_limits, dtype=float) - redundancy.LIMIT_MARGIN
+    return np.maximum(-lim, np.asarray(c.joint_lo, dtype=float)), np.minimum(
+        lim, np.asarray(c.joint_hi, dtype=float)
+    )
+
+
+def _closed_form_last_two(arm: Manipulator, free: np.ndarray, target, elbow) -> np.ndarray:
+    """q (M, n) from the free angles q_1 .. q_{n-2} (M, n-2) and the last two joints in closed
+    form (eq. 7 for joints n-1, n: the two-link arm l_{n-1}, l_n from joint n-1 to the target;
+    ``elbow`` (M,) the sign of q_n); NaN rows where the target is out of the two links' reach."""
+    l = np.asarray(arm.link_lengths, dtype=float)
+    la, lb = l[-2], l[-1]
+    phi = np.cumsum(free, axis=1)
+    px = arm.base_offset + np.sum(l[:-2] * np.cos(phi), axis=1)
+    py = np.sum(l[:-2] * np.sin(phi), axis=1)
+    vx, vy = target[0] - px, target[1] - py
+    C3 = (vx * vx + vy * vy - la * la - lb * lb) / (2.0 * la * lb)
+    with np.errstate(invalid="ignore"):
+        S3 = elbow * np.sqrt(1.0 - C3 * C3)  # NaN where |C3| > 1: out of reach
+    qb = np.arctan2(S3, C3)
+    qa = kinematics._wrap(np.arctan2(vy, vx) - np.arctan2(lb * S3, la + lb * C3) - phi[:, -1])
+    return np.concatenate([free, qa[:, None], qb[:, None]], axis=1)
+
+
+def _random_nodes(arm, target, c, samples, rng) -> np.ndarray:
+    """Up to ``samples`` configurations (M, n) reaching ``target``: free angles q_1 .. q_{n-2}
+    uniform in the joint box, the last two by the closed form (both elbows), inside the box."""
+    n = arm.n
+    lo, hi = _joint_box(arm, c)
+    draws = _DRAWS * samples
+    free = rng.uniform(lo[: n - 2], hi[: n - 2], size=(draws, n - 2))
+    elbow = np.where(rng.random(draws) < 0.5, 1.0, -1.0)
+    Q = _closed_form_last_two(arm, free, target, elbow)
+    ok = np.all(np.isfinite(Q), axis=1) & np.all((Q > lo) & (Q < hi), axis=1)
+    return Q[ok][:samples]
+
+
+def _project(arm: Manipulator, Q: np.ndarray, target) -> np.ndarray:
+    """Every row of Q (M, n) moved onto ``target`` by damped Newton steps on the end-point
+    equation p(q) = target with the minimum-norm correction ``dq = J^T (J J^T)^-1 (T - p)``
+    (each step scaled to at most 0.2 rad in the largest joint), so the result lies near its
+    parent (to first order its minimum-norm projection onto the solution set); rows that do
+    not converge to 1e-13 b, or leave the joint limits, come out NaN."""
+    q = np.array(Q, dtype=float)
+    if not len(q):
+        return q
+    tol = 1e-13 * arm.length_scale
+    for _ in range(_NEWTON_ITER):
+        r = target - kinematics.endpoint(arm, q)  # (M, 2)
+        if float(np.max(np.hypot(r[:, 0], r[:, 1]))) <= tol:
+            break
+        J = kinematics.jacobian(arm, q)  # (M, 2, n)
+        A = J @ np.swapaxes(J, 1, 2)  # (M, 2, 2)
+        det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y0 = (A[:, 1, 1] * r[:, 0] - A[:, 0, 1] * r[:, 1]) / det
+            y1 = (A[:, 0, 0] * r[:, 1] - A[:, 1, 0] * r[:, 0]) / det
+        dq = J[:, 0, :] * y0[:, None] + J[:, 1, :] * y1[:, None]
+        big = np.max(np.abs(dq), axis=1)
+        scale = np.where(big > 0.2, 0.2 / np.where(big > 0.0, big, 1.0), 1.0)
+        q = q + scale[:, None] * dq
+        q[~np.all(np.isfinite(q), axis=1)] = np.nan
+    err = np.hypot(*(kinematics.endpoint(arm, np.nan_to_num(q)) - target).T)
+    bad = ~(err <= tol) | ~arm.within_limits(np.nan_to_num(q, nan=np.inf))
+    q[bad] = np.nan
+    return q
+
+
+def _spread(Q: np.ndarray, D: np.ndarray, cap: int, must: int) -> np.ndarray:
+    """Indices (sorted) of at most ``cap`` rows of Q kept: ``must`` (>= 0: always), the
+    ``cap // 2`` cheapest by D, then the farthest-point spread of the rest in joint space
+    (each next the one farthest, max-norm, from those kept), so both the good and the
+    different configurations carry on."""
+    M = len(Q)
+    if M <= cap:
+        return np.arange(M)
+    keep = np.zeros(M, dtype=bool)
+    if must >= 0:
+        keep[must] = True
+    order = np.argsort(D, kind="stable")
+    for j in order:
+        if keep.sum() >= cap // 2:
+            break
+        keep[j] = True
+    dist = np.min(np.max(np.abs(Q[:, None, :] - Q[None, keep, :]), axis=2), axis=1)
+    while keep.sum() < cap:
+        dist[keep] = -1.0
+        j = int(np.argmax(dist))
+        keep[j] = True
+        dist = np.minimum(dist, np.max(np.abs(Q - Q[j]), axis=1))
+    return np.flatnonzero(keep)
+
+
 def plan_path(
     arm: Manipulator,
     targets: ArrayLike,
@@ -403,13 +536,15 @@ def plan_path(
     *,
     samples: int = SAMPLES,
     check_step: float | None = None,
+    max_nodes: int = MAX_NODES,
+    seed: int = 0,
 ) -> ObstaclePath:
     """A collision-free, feasible, least-cost path of configurations through the waypoints.
 
     Parameters
     ----------
     arm : Manipulator
-        Three segments (n >= 4: DualTriangleError, not yet).
+        Three or more segments (n >= 4: the sampled layers of the module docstring).
     targets : array_like, shape (N, 2)
         End-point waypoints (b).
     force : array_like, shape (2,) or (N, 2)
@@ -421,20 +556,24 @@ def plan_path(
     constraints : constraints.Constraints, optional
         Obstacles, clearance and the other constraints (default: the pipeline's own).
     samples : int
-        Samples of s per (piece, branch) and waypoint (default :data:`SAMPLES`).
+        n = 3: samples of s per (piece, branch) and waypoint; n >= 4: random and local samples
+        per waypoint, of each kind (default :data:`SAMPLES`).
     check_step : float, optional
         Largest joint motion (rad) per checked sub-step; default: the one whose missed
         penetration is half the clearance (:data:`DEFAULT_STEP_NO_CLEARANCE` without one).
+    max_nodes : int
+        n >= 4: the most nodes kept per waypoint (default :data:`MAX_NODES`); unused for n = 3.
+    seed : int
+        n >= 4: seed of the random samples (``numpy.random.default_rng``); unused for n = 3.
 
     Returns
     -------
     ObstaclePath
     """
     check_arm(arm)
-    if arm.n != 3:
+    if arm.n < 3:
         raise invalid(
-            f"plan_path: arms of {arm.n} segments are not yet supported (n = 3 only; for others "
-            "chain feasible.resolve per waypoint)"
+            f"plan_path needs an arm of 3 or more segments (a redundant one), got {arm.n}"
         )
     if objective not in OBJECTIVES:
         raise invalid(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
@@ -445,9 +584,18 @@ def plan_path(
     F = np.broadcast_to(as_finite_array("force", force), (N, 2)).astype(float)
     q0 = arm.check_q("q0", q0).astype(float)
     c = constraints if constraints is not None else Constraints.make(arm)
+    if np.shape(c.joint_lo) != (n,):
+        raise invalid(
+            f"constraints were made for an arm of {np.shape(c.joint_lo)[0]} segments, not {n} "
+            "(Constraints.make(arm, ...) with this arm)"
+        )
     lay = C.layout(arm, c)
     if not (isinstance(samples, int) and samples >= 2):
         raise invalid(f"samples must be an int >= 2, got {samples!r}")
+    if not (isinstance(max_nodes, int) and max_nodes >= 2):
+        raise invalid(f"max_nodes must be an int >= 2, got {max_nodes!r}")
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        raise invalid(f"seed must be an int >= 0, got {seed!r}")
     step = _default_step(arm, c.clearance) if check_step is None else float(check_step)
     if not (math.isfinite(step) and step > 0.0):
         raise invalid(f"check_step must be a positive number (rad), got {check_step!r}")
@@ -464,6 +612,69 @@ def plan_path(
         msg = "q0 itself violates " + ", ".join(bad)
         return _empty(N, n, step, missed, ["start_infeasible"] * N, [msg] * N, q0, T)
 
+    if n == 3:
+        layers, preds, from_layer, prev_D, prev_k, greedy = _dp_n3(
+            arm, T, F, q0, objective, c, lay, samples, step, status, messages, nodes_count
+        )
+    else:
+        layers, preds, from_layer, prev_D, prev_k, greedy = _dp_general(
+            arm, T, F, q0, objective, c, lay, samples, step, status, messages, nodes_count,
+            max_nodes, np.random.default_rng(seed),
+        )  # fmt: skip
+
+    # backtrack from the cheapest node of the last solved layer
+    if prev_k >= 0:
+        j = int(np.argmin(prev_D))
+        k = prev_k
+        while k >= 0:
+            q_out[k] = layers[k][j]
+            j = int(preds[k][j])
+            k = from_layer[k]
+
+    step_cost = np.full(N, np.nan)
+    step_dist = np.full(N, np.nan)
+    long_step = np.zeros(N, dtype=bool)
+    qp = q0
+    for k in range(N):
+        if status[k] != "ok":
+            continue
+        step_cost[k] = float(redundancy.objective_value(objective, q_out[k], qp))
+        long_step[k] = float(np.max(np.abs(q_out[k] - qp))) > _transition.PATH_THRESHOLD
+        if c.obstacles:
+            step_dist[k] = _swept_distance(arm, qp, q_out[k], c, step)
+        qp = q_out[k]
+    solved = ~np.isnan(step_cost)
+    cost = float(np.sum(step_cost[solved]))
+
+    greedy_cost, greedy_ok = _greedy_summary(arm, greedy, q0, F, c, objective, step)
+    finite = step_dist[np.isfinite(step_dist)]
+    min_distance = float(finite.min()) if finite.size else math.inf
+    return ObstaclePath(
+        q=q_out,
+        status=tuple(status),
+        messages=tuple(messages),
+        step_cost=step_cost,
+        cost=cost,
+        greedy_cost=greedy_cost,
+        greedy_motion_ok=greedy_ok,
+        step_distance=step_dist,
+        min_distance=min_distance,
+        missed=missed,
+        check_step=step,
+        long_step=long_step,
+        nodes=nodes_count,
+        resolution=_resolution(arm, step, missed, c.clearance, samples, max_nodes),
+        q0=q0,
+        targets=T,
+    )
+
+
+def _dp_n3(arm, T, F, q0, objective, c, lay, samples, step, status, messages, nodes_count):
+    """n = 3: the node layers (``_nodes`` and the greedy chain), then the dynamic programme.
+
+    Returns ``(layers, preds, from_layer, prev_D, prev_k, greedy)``; ``status``, ``messages``
+    and ``nodes_count`` are filled in place."""
+    N, n = T.shape[0], arm.n
     # greedy chain (also graph nodes) and the node layers
     layers: list[np.ndarray] = []
     greedy = np.full((N, n), np.nan)
@@ -517,54 +728,95 @@ def plan_path(
         preds[k], layers[k], from_layer[k] = pred[keep], Q[keep], prev_k
         prev_Q, prev_D, prev_k = Q[keep], D[keep], k
 
-    # backtrack from the cheapest node of the last solved layer
-    if prev_k >= 0:
-        j = int(np.argmin(prev_D))
-        k = prev_k
-        while k >= 0:
-            q_out[k] = layers[k][j]
-            j = int(preds[k][j])  # type: ignore[index]
-            k = from_layer[k]
+    return layers, preds, from_layer, prev_D, prev_k, greedy
 
-    step_cost = np.full(N, np.nan)
-    step_dist = np.full(N, np.nan)
-    long_step = np.zeros(N, dtype=bool)
-    qp = q0
+
+def _dp_general(
+    arm, T, F, q0, objective, c, lay, samples, step, status, messages, nodes_count, cap, rng
+):
+    """n >= 4: the node layers built waypoint by waypoint with the dynamic programme.
+
+    Layer k's candidates: (a) the greedy chain's configuration (``feasible.resolve`` from the
+    previous greedy one, from q0 first), (b) every kept node of the previous solved layer (q0
+    first) projected onto target k (:func:`_project`: short edges from their parents), (c)
+    ``samples`` random configurations (:func:`_random_nodes`); kept where they reach the
+    target to 1e-12 b and are feasible. After the relaxation (:func:`_relax`) the reachable
+    nodes are capped at ``cap`` (:func:`_spread`, the greedy node always kept). Returns as
+    :func:`_dp_n3`."""
+    N, n = T.shape[0], arm.n
+    b = float(arm.length_scale)
+    r_min, r_max = redundancy.workspace_radii(arm)
+    layers: list[np.ndarray] = [np.empty((0, n))] * N
+    greedy = np.full((N, n), np.nan)
+    q_greedy = q0
+    prev_Q = q0[None]
+    prev_D = np.zeros(1)
+    prev_k = -1
+    preds: list[np.ndarray | None] = [None] * N
+    from_layer = [-2] * N
     for k in range(N):
-        if status[k] != "ok":
+        rho = math.hypot(T[k, 0] - arm.base_offset, T[k, 1])
+        if not (r_min - 1e-12 * b <= rho <= r_max + 1e-12 * b):
+            status[k] = "unreachable"
+            messages[k] = (
+                f"target {T[k].tolist()} is outside the workspace (distance {rho:.17g} b from "
+                f"joint 1, the annulus is [{r_min:.17g}, {r_max:.17g}] b)"
+            )
             continue
-        step_cost[k] = float(redundancy.objective_value(objective, q_out[k], qp))
-        long_step[k] = float(np.max(np.abs(q_out[k] - qp))) > _transition.PATH_THRESHOLD
-        if c.obstacles:
-            step_dist[k] = _swept_distance(arm, qp, q_out[k], c, step)
-        qp = q_out[k]
-    solved = ~np.isnan(step_cost)
-    cost = float(np.sum(step_cost[solved]))
+        out = feasible.resolve(arm, T[k], F[k], q_greedy, objective, c)
+        parts = []
+        if out.found:
+            greedy[k] = out.q
+            q_greedy = out.q
+            parts.append(out.q[None])  # first: row 0 is the greedy node when found
+        parts.append(_project(arm, prev_Q, T[k]))
+        parts.append(_random_nodes(arm, T[k], c, samples, rng))
+        # local samples: the cheapest kept nodes of the previous layer, perturbed (normal,
+        # LOCAL_SPREAD rad per joint) and projected, to thicken the graph where good paths run
+        cheap = prev_Q[np.argsort(prev_D, kind="stable")[: max(1, len(prev_Q) // 4)]]
+        pick = cheap[rng.integers(0, len(cheap), samples)]
+        parts.append(_project(arm, pick + rng.normal(0.0, LOCAL_SPREAD, pick.shape), T[k]))
+        Q = np.concatenate(parts)
+        is_greedy = np.zeros(len(Q), dtype=bool)
+        is_greedy[0] = out.found
+        # the end-point promise of every node (to 1e-12 b; NaN rows: projections that failed)
+        sel = np.all(np.isfinite(Q), axis=1)
+        sel[sel] = np.hypot(*(kinematics.endpoint(arm, Q[sel]) - T[k]).T) <= 1e-12 * b
+        Q, is_greedy = Q[sel], is_greedy[sel]
+        if len(Q):
+            g, _ = C.constraint_values(arm, Q, F[k], c)
+            sel = C.feasible_mask(g, lay)
+            Q, is_greedy = Q[sel], is_greedy[sel]
+        nodes_count[k] = len(Q)
+        if not len(Q):
+            status[k] = feasible.blocking_status(out.blocking) if out.blocking else "infeasible"
+            messages[k] = out.message or (
+                f"no feasible configuration reaching target {T[k].tolist()} was found "
+                f"(the feasible resolution and {samples} random samples)"
+            )
+            continue
+        forces = [F[k]] if prev_k < 0 or np.array_equal(F[prev_k], F[k]) else [F[prev_k], F[k]]
+        D, pred = _relax(arm, prev_Q, prev_D, Q, forces, c, objective, step)
+        if not np.isfinite(D).any():
+            status[k] = "motion_blocked"
+            messages[k] = (
+                f"no straight joint-space motion from any kept configuration of "
+                f"{'q0' if prev_k < 0 else f'waypoint {prev_k + 1}'} to any of the {len(Q)} "
+                f"feasible sampled configurations reaching target {T[k].tolist()} stays "
+                f"feasible (checked every {step:.3g} rad)"
+            )
+            continue
+        # the reachable nodes go on, at most cap of them (the greedy one always: then the
+        # greedy path stays in the graph and the cost is at most the greedy chain's)
+        keep = np.flatnonzero(np.isfinite(D))
+        g_at = np.flatnonzero(is_greedy[keep])
+        keep = keep[_spread(Q[keep], D[keep], cap, int(g_at[0]) if g_at.size else -1)]
+        preds[k], layers[k], from_layer[k] = pred[keep], Q[keep], prev_k
+        prev_Q, prev_D, prev_k = Q[keep], D[keep], k
+    return layers, preds, from_layer, prev_D, prev_k, greedy
 
-    greedy_cost, greedy_ok = _greedy_summary(arm, greedy, q0, F, c, objective, step)
-    finite = step_dist[np.isfinite(step_dist)]
-    min_distance = float(finite.min()) if finite.size else math.inf
-    return ObstaclePath(
-        q=q_out,
-        status=tuple(status),
-        messages=tuple(messages),
-        step_cost=step_cost,
-        cost=cost,
-        greedy_cost=greedy_cost,
-        greedy_motion_ok=greedy_ok,
-        step_distance=step_dist,
-        min_distance=min_distance,
-        missed=missed,
-        check_step=step,
-        long_step=long_step,
-        nodes=nodes_count,
-        resolution=_resolution(arm, step, missed, c.clearance, samples),
-        q0=q0,
-        targets=T,
-    )
 
-
-def _resolution(arm, step, missed, clearance, samples) -> str:
+def _resolution(arm, step, missed, clearance, samples, max_nodes) -> str:
     text = (
         f"motion checked at sub-steps of at most {step:.4g} rad in every joint: an outline "
         f"point moves at most {2 * missed:.4g} b per sub-step (lever arms "
@@ -580,10 +832,17 @@ def _resolution(arm, step, missed, clearance, samples) -> str:
         text += f", NOT below the clearance {clearance:.4g} b"
     else:
         text += " (clearance 0: no guarantee between checked points)"
-    text += (
-        f"; optimal over {samples} samples of s per (piece, branch) per waypoint plus the "
-        "greedy feasible optima (exact dynamic programming on that graph)"
-    )
+    if arm.n == 3:
+        text += (
+            f"; optimal over {samples} samples of s per (piece, branch) per waypoint plus the "
+            "greedy feasible optima (exact dynamic programming on that graph)"
+        )
+    else:
+        text += (
+            f"; optimal over the sampled graph only (per waypoint: the greedy feasible optimum, "
+            f"the previous waypoint's kept nodes projected onto the target, {samples} random "
+            f"samples; at most {max_nodes} nodes kept per waypoint), not globally"
+        )
     return text
 
 
