@@ -1,18 +1,27 @@
 """Issue 12's baseline: the follow-up paper's linearised steps vs the library's exact resolution.
 
 Usage: ``python benchmarks/bench_obstacles.py [--scenes 50] [--seed 12] [--substeps 10]
-[--json FILE]``
+[--clearance 0.02] [--json FILE] [--smoke]`` (``--smoke``: 2 random scenes, a short sub-step
+sweep, the same rows; seconds, for the test suite).
 
 The paper's arm (``presets.paper_arm()``, a/b = 1.1, L0/b = 0.7), q0 = ``presets.Q0``, no
 load. A straight end-point path of 20 waypoints from p(q0) to a target, with circular
-obstacles between the arm and its target. Two methods:
+obstacles between the arm and its target. Three methods:
 
 - ``linearized``: :func:`dualtriangle.linearized_obstacles.linearized_obstacles_path` (Zhao,
   Pashkevich, Chablat: minimum-norm steps with the joints kept ``r_j + sqrt(a^2 + b^2)`` from
   every centre, linearised, ``--substeps`` sub-steps per waypoint);
 - ``exact``: ``pipeline.solve_path(arm, targets, force=(0, 0), q0=q0, obstacles=...,
   feasible=True)`` (each waypoint the feasible, collision-free min-norm optimum from the
-  previous one, confirmed by the simulator; the motion between waypoints is NOT checked).
+  previous one, confirmed by the simulator; the motion between waypoints is NOT checked);
+- ``planned``: ``pipeline.solve_path(..., plan=True)`` (:func:`obstacle_paths.plan_path`: the
+  least-cost sequence over the sampled free solution sets whose straight joint-space motions
+  are checked collision-free and feasible, then the pipeline's checks and simulator release).
+
+``exact`` and ``planned`` keep ``--clearance`` (default 0.02 b: the plan's missed penetration is
+then half of it, so its swept motion is collision-free by construction); the baseline keeps
+its own safety discs. Time per path (wall clock, the first call's compilation excluded by a
+warm-up run) for all three.
 
 Measured for both alike: total joint motion over the configurations reached (q0, then every
 solved waypoint; for the baseline also every sub-step): ``sum |dq|`` (Euclidean norm per
@@ -107,7 +116,9 @@ def measure(Qw: np.ndarray, ok: np.ndarray, Qsweep: np.ndarray, obs) -> dict:
 
 
 def run_linearized(targets, obs, substeps) -> dict:
+    t0 = time.perf_counter()
     r = linearized_obstacles_path(ARM, targets, Q0, obs, substeps=substeps)
+    seconds = time.perf_counter() - t0
     reached = np.array([s in ("ok", "collision") for s in r.status])
     m = measure(r.q, reached, r.substep_q, obs)
     m["failed"] = int(np.sum([s not in ("ok", "collision") for s in r.status]))
@@ -116,17 +127,32 @@ def run_linearized(targets, obs, substeps) -> dict:
     m["failed_statuses"] = {k: v for k, v in m["statuses"].items() if k not in ("ok", "collision")}
     m["max_target_error"] = float(np.nanmax(r.target_error)) if reached.any() else float("nan")
     m["min_disc_clearance"] = float(np.nanmin(r.disc_clearance)) if reached.any() else float("nan")
+    m["seconds"] = seconds
     return m
 
 
-def run_exact(targets, obs) -> dict:
-    sp = dt.solve_path(ARM, targets, force=(0.0, 0.0), q0=Q0, obstacles=obs, feasible=True)
+def run_exact(targets, obs, clearance=0.0, plan=False) -> dict:
+    t0 = time.perf_counter()
+    if plan:
+        sp = dt.solve_path(
+            ARM, targets, force=(0.0, 0.0), q0=Q0, obstacles=obs, clearance=clearance, plan=True
+        )
+    else:
+        sp = dt.solve_path(
+            ARM, targets, force=(0.0, 0.0), q0=Q0, obstacles=obs, clearance=clearance,
+            feasible=True,
+        )  # fmt: skip
+    seconds = time.perf_counter() - t0
     ok = np.asarray(sp.success, dtype=bool)
     Q = np.asarray(sp.q, dtype=float)
     m = measure(Q, ok, np.vstack([Q0[None], Q[ok]]), obs)
     m["statuses"] = {str(s): int(np.sum(sp.status == s)) for s in set(sp.status)}
     m["failed_statuses"] = {k: v for k, v in m["statuses"].items() if k != "ok"}
     m["max_target_error"] = float(np.nanmax(np.asarray(sp.target_error)[ok])) if ok.any() else 0.0
+    m["seconds"] = seconds
+    if plan:
+        m["plan_min_distance"] = float(sp.plan_min_distance)
+        m["plan_missed_penetration"] = float(sp.plan_missed_penetration)
     return m
 
 
@@ -160,27 +186,99 @@ def random_scene(rng) -> tuple[np.ndarray, list[Circle]]:
             return T, obs
 
 
+METHODS = ("linearized", "exact", "planned")
+HEADERS = {
+    "linearized": "linearized (baseline)",
+    "exact": "exact per waypoint",
+    "planned": "planned (plan=True)",
+}
+ROWS = [
+    ("waypoints solved / failed", "solved", "failed"),
+    ("sum |dq| (rad)", "sum_abs_dq", None),
+    ("sum |dq|^2 (rad^2)", "sum_dq2", None),
+    ("largest joint step (rad)", "largest_step", None),
+    ("min true clearance, waypoints (b)", "min_clear_waypoints", None),
+    ("min true clearance, swept (b)", "min_clear_swept", None),
+    ("waypoints colliding (d <= 0)", "waypoints_colliding", None),
+    ("waypoints penetrating (d < -1e-9)", "waypoints_penetrating", None),
+    ("steps colliding (swept, d <= 0)", "steps_colliding", None),
+    ("steps penetrating (swept)", "steps_penetrating", None),
+    ("waypoints violating physical constr.", "waypoints_unphysical", None),
+    ("max target error (b)", "max_target_error", None),
+    ("time per path (s)", "seconds", None),
+]
+RANDOM_ROWS = (
+    "complete",
+    "complete_swept_free",
+    "any_failed",
+    "waypoint_collision",
+    "waypoint_penetration",
+    "swept_collision",
+    "swept_penetration",
+    "any_unphysical",
+    "scenes_all_solved",
+    "median_sum_abs_dq_all_solved",
+    "median_seconds_per_path",
+    "failed_waypoints_by_status",
+)
+
+
+def fmt(v):
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def run_all(targets, obs, substeps, clearance) -> dict:
+    return {
+        "linearized": run_linearized(targets, obs, substeps),
+        "exact": run_exact(targets, obs, clearance),
+        "planned": run_exact(targets, obs, clearance, plan=True),
+    }
+
+
+def markdown(out: dict) -> str:
+    """The README's tables (the scene, then the random scenes), markdown."""
+    lines = ["| measure | " + " | ".join(HEADERS[m] for m in METHODS) + " |"]
+    lines.append("|---|" + "---:|" * len(METHODS))
+    for label, k, k2 in ROWS:
+        cells = [fmt(out[m][k]) + (f" / {out[m][k2]}" if k2 else "") for m in METHODS]
+        lines.append(f"| {label.replace('|', chr(92) + '|')} | " + " | ".join(cells) + " |")
+    rnd = out["random"]
+    lines += ["", f"| {rnd['scenes']} random scenes | " + " | ".join(HEADERS[m] for m in METHODS)]
+    lines[-1] += " |"
+    lines.append("|---|" + "---:|" * len(METHODS))
+    for k in RANDOM_ROWS[:-1]:
+        lines.append(f"| {k} | " + " | ".join(fmt(rnd[m][k]) for m in METHODS) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=50)
     ap.add_argument("--seed", type=int, default=12)
     ap.add_argument("--substeps", type=int, default=10)
+    ap.add_argument("--clearance", type=float, default=0.02)
     ap.add_argument("--json", type=str, default=None)
+    ap.add_argument("--smoke", action="store_true", help="2 scenes, short sweep (seconds)")
     a = ap.parse_args(argv)
+    scenes = 2 if a.smoke else a.scenes
+    sweep = SUBSTEPS_SWEEP[:2] if a.smoke else SUBSTEPS_SWEEP
     t0 = time.perf_counter()
     targets = straight_path(SCENE_TARGET)
+    # warm-up: the compiled kernels are compiled (or loaded) before anything is timed
+    run_all(targets[:2], SCENE, 1, a.clearance)
     out: dict = {
+        "smoke": a.smoke,
         "scene": {
             "target": list(SCENE_TARGET),
             "circles": [[*o.center.tolist(), o.radius] for o in SCENE],
             "waypoints": N_WAYPOINTS,
             "substeps": a.substeps,
             "sweep_rad": SWEEP_RAD,
-        }
+            "clearance": a.clearance,
+        },
     }
-    out["linearized"] = run_linearized(targets, SCENE, a.substeps)
-    out["exact"] = run_exact(targets, SCENE)
-    out["substeps_sweep"] = {S: run_linearized(targets, SCENE, S) for S in SUBSTEPS_SWEEP}
+    out.update(run_all(targets, SCENE, a.substeps, a.clearance))
+    out["substeps_sweep"] = {S: run_linearized(targets, SCENE, S) for S in sweep}
 
     rng = np.random.default_rng(a.seed)
     counts = {
@@ -195,17 +293,19 @@ def main(argv=None) -> dict:
             "any_unphysical": 0,
             "failed_waypoints_by_status": Counter(),
         }
-        for m in ("linearized", "exact")
+        for m in METHODS
     }
-    both: dict[str, list[float]] = {"linearized": [], "exact": []}
-    for _ in range(a.scenes):
+    every: dict[str, list[float]] = {m: [] for m in METHODS}
+    secs: dict[str, list[float]] = {m: [] for m in METHODS}
+    for _ in range(scenes):
         T, obs = random_scene(rng)
         tg = straight_path(T)
-        pair = {"linearized": run_linearized(tg, obs, a.substeps), "exact": run_exact(tg, obs)}
-        if all(r["failed"] == 0 for r in pair.values()):
-            for name, res in pair.items():
-                both[name].append(res["sum_abs_dq"])
-        for name, res in pair.items():
+        trio = run_all(tg, obs, a.substeps, a.clearance)
+        if all(r["failed"] == 0 for r in trio.values()):
+            for name, res in trio.items():
+                every[name].append(res["sum_abs_dq"])
+        for name, res in trio.items():
+            secs[name].append(res["seconds"])
             c = counts[name]
             c["failed_waypoints_by_status"].update(res["failed_statuses"])
             c["complete"] += res["failed"] == 0 and res["waypoints_penetrating"] == 0
@@ -217,42 +317,29 @@ def main(argv=None) -> dict:
             c["swept_penetration"] += res["steps_penetrating"] > 0
             c["any_unphysical"] += res["waypoints_unphysical"] > 0
     for name, c in counts.items():
-        v = both[name]
+        v = every[name]
         c["failed_waypoints_by_status"] = dict(c["failed_waypoints_by_status"])
-        c["scenes_both_solved"] = len(v)
-        c["median_sum_abs_dq_both_solved"] = float(np.median(v)) if v else float("nan")
-    out["random"] = {"scenes": a.scenes, "seed": a.seed, **counts}
+        c["scenes_all_solved"] = len(v)
+        c["median_sum_abs_dq_all_solved"] = float(np.median(v)) if v else float("nan")
+        c["median_seconds_per_path"] = float(np.median(secs[name])) if secs[name] else math.nan
+    out["random"] = {"scenes": scenes, "seed": a.seed, **counts}
     out["seconds"] = time.perf_counter() - t0
 
-    rows = [
-        ("waypoints solved / failed", "solved", "failed"),
-        ("sum |dq| (rad)", "sum_abs_dq", None),
-        ("sum |dq|^2 (rad^2)", "sum_dq2", None),
-        ("largest joint step (rad)", "largest_step", None),
-        ("min true clearance, waypoints (b)", "min_clear_waypoints", None),
-        ("min true clearance, swept (b)", "min_clear_swept", None),
-        ("waypoints colliding (d <= 0)", "waypoints_colliding", None),
-        ("waypoints penetrating (d < -1e-9)", "waypoints_penetrating", None),
-        ("steps colliding (swept, d <= 0)", "steps_colliding", None),
-        ("steps penetrating (swept)", "steps_penetrating", None),
-        ("waypoints violating physical constr.", "waypoints_unphysical", None),
-        ("max target error (b)", "max_target_error", None),
-    ]
-    L, E = out["linearized"], out["exact"]
     print(
-        f"scene: target {SCENE_TARGET}, circles {out['scene']['circles']}, {N_WAYPOINTS} waypoints"
+        f"scene: target {SCENE_TARGET}, circles {out['scene']['circles']}, {N_WAYPOINTS} "
+        f"waypoints, clearance {a.clearance} b (exact, planned)"
     )
-    print(f"{'':38s} {'linearized (baseline)':>22s} {'exact (solve_path)':>20s}")
-
-    def fmt(v):
-        return f"{v:.4g}" if isinstance(v, float) else str(v)
-
-    for label, k, k2 in rows:
-        lv = fmt(L[k]) + (f" / {L[k2]}" if k2 else "")
-        ev = fmt(E[k]) + (f" / {E[k2]}" if k2 else "")
-        print(f"{label:38s} {lv:>22s} {ev:>20s}")
-    print(f"{'statuses':38s} {L['statuses']!s:>22s} {E['statuses']!s:>20s}")
+    print(f"{'':38s} " + " ".join(f"{HEADERS[m]:>22s}" for m in METHODS))
+    for label, k, k2 in ROWS:
+        cells = [fmt(out[m][k]) + (f" / {out[m][k2]}" if k2 else "") for m in METHODS]
+        print(f"{label:38s} " + " ".join(f"{c:>22s}" for c in cells))
+    print(f"{'statuses':38s} " + " ".join(f"{out[m]['statuses']!s:>22s}" for m in METHODS))
+    L, P = out["linearized"], out["planned"]
     print(f"baseline's own joint-disc clearance min: {fmt(L['min_disc_clearance'])} b")
+    print(
+        f"plan: min distance at its checked points {fmt(P['plan_min_distance'])} b, missed "
+        f"penetration {fmt(P['plan_missed_penetration'])} b"
+    )
     print("\nbaseline on the scene vs sub-steps per waypoint:")
     print(
         f"{'substeps':>9s} {'solved':>7s} {'sum|dq|':>8s} {'max err (b)':>12s} "
@@ -263,21 +350,11 @@ def main(argv=None) -> dict:
             f"{S:9d} {r['solved']:7d} {r['sum_abs_dq']:8.4g} {r['max_target_error']:12.3g} "
             f"{r['min_disc_clearance']:13.3g} {r['min_clear_swept']:19.4g}"
         )
-    print(f"\nrandom: {a.scenes} scenes (seed {a.seed}), 2-4 circles, {N_WAYPOINTS} waypoints")
-    for k in (
-        "complete",
-        "complete_swept_free",
-        "any_failed",
-        "waypoint_collision",
-        "waypoint_penetration",
-        "swept_collision",
-        "swept_penetration",
-        "any_unphysical",
-        "scenes_both_solved",
-        "median_sum_abs_dq_both_solved",
-        "failed_waypoints_by_status",
-    ):
-        print(f"{k:38s} {fmt(counts['linearized'][k]):>22s} {fmt(counts['exact'][k]):>20s}")
+    print(f"\nrandom: {scenes} scenes (seed {a.seed}), 2-4 circles, {N_WAYPOINTS} waypoints")
+    for k in RANDOM_ROWS:
+        print(f"{k:38s} " + " ".join(f"{fmt(counts[m][k]):>22s}" for m in METHODS))
+    print("\nmarkdown (README):\n")
+    print(markdown(out))
     print(f"\n{out['seconds']:.1f} s")
     if a.json:
         with open(a.json, "w") as f:

@@ -388,6 +388,68 @@ def test_n4_per_waypoint_chain_cuts_an_obstacle_the_plan_does_not(planned4, cons
     assert planned4.success, planned4.messages
 
 
+def test_n4_target_reachable_only_through_the_gap_is_found():
+    """The wall of circles at x = 4 with one gap: every collision-free configuration of the
+    4-segment arm reaching the target crosses x = 4 through the gap (a dense grid of the free
+    angles q1, q2, both elbows, independent of the planner), the least-motion configuration
+    hits the wall, the per-waypoint chain comes within the clearance between waypoints, and
+    the plan threads the gap with the guarantee (dense 1e-3 rad check)."""
+    q0 = np.array([0.1, -0.1, -0.3, -0.3])
+    target = np.array([6.5, -1.5])
+    assert ob.obstacle_distances(ARM4, q0[None], WALL).min() > CLEARANCE
+    lim = ARM4.joint_limits[0]
+    grid = np.linspace(-lim, lim, 201)[1:-1]
+    free_angles = np.array(np.meshgrid(grid, grid)).reshape(2, -1).T
+    free = []
+    for elbow in (1.0, -1.0):
+        # the last two joints by eq. (7) for the two-link tail, written out here
+        l = ARM4.link_lengths
+        phi = np.cumsum(free_angles, axis=1)
+        px = ARM4.base_offset + l[0] * np.cos(phi[:, 0]) + l[1] * np.cos(phi[:, 1])
+        py = l[0] * np.sin(phi[:, 0]) + l[1] * np.sin(phi[:, 1])
+        vx, vy = target[0] - px, target[1] - py
+        c3 = (vx**2 + vy**2 - l[2] ** 2 - l[3] ** 2) / (2 * l[2] * l[3])
+        ok = np.abs(c3) <= 1.0
+        s3 = elbow * np.sqrt(1.0 - c3[ok] ** 2)
+        q4 = np.arctan2(s3, c3[ok])
+        q3 = np.arctan2(vy[ok], vx[ok]) - np.arctan2(l[3] * s3, l[2] + l[3] * c3[ok]) - phi[ok, 1]
+        q3 = np.pi - np.mod(np.pi - q3, 2 * np.pi)
+        q = np.column_stack([free_angles[ok], q3, q4])
+        q = q[np.all(np.abs(q) < ARM4.joint_limits, axis=1)]
+        assert np.abs(kinematics.endpoint(ARM4, q) - target).max() < 1e-9
+        free.append(q[np.all(ob.obstacle_distances(ARM4, q, WALL) > CLEARANCE, axis=1)])
+    free = np.concatenate(free)
+    assert len(free) > 100
+    P = np.concatenate(
+        [kinematics.joint_positions(ARM4, free), kinematics.endpoint(ARM4, free)[:, None, :]],
+        axis=1,
+    )
+    x, y = P[..., 0], P[..., 1]
+    cross = (x[:, :-1] - 4.0) * (x[:, 1:] - 4.0) <= 0.0
+    yc = y[:, :-1] + (4.0 - x[:, :-1]) / (x[:, 1:] - x[:, :-1] + 1e-300) * (y[:, 1:] - y[:, :-1])
+    assert cross.any(axis=1).all() and np.all(np.abs(yc[cross]) < 1.4)
+    q_free = redundancy.ik(ARM4, target, q0, "min-norm").q
+    assert ob.obstacle_distances(ARM4, q_free[None], WALL).min() < 0.0
+    targets = pipeline.line_path(kinematics.endpoint(ARM4, q0), target, 5)[1:]
+    cons = C.Constraints.make(ARM4, obstacles=WALL, clearance=CLEARANCE)
+    r = pipeline.solve_path(
+        ARM4, targets, FORCE, q0=q0, feasible=True, obstacles=WALL, clearance=CLEARANCE,
+        simulate=False,
+    )  # fmt: skip
+    qs = np.vstack([q0, r.q])
+    assert min(dense_check4(qs[k], qs[k + 1], WALL)[0] for k in range(len(targets))) < CLEARANCE
+    path = obstacle_paths.plan_path(
+        ARM4, targets, FORCE, q0, "min-norm", cons, samples=24, max_nodes=48
+    )
+    assert path.success, path.messages
+    assert not path.greedy_motion_ok
+    assert np.hypot(*(kinematics.endpoint(ARM4, path.q[-1]) - target)) <= 1e-12
+    qs = np.vstack([q0, path.q])
+    for k in range(len(targets)):
+        d_obs, d_self = dense_check4(qs[k], qs[k + 1], WALL)
+        assert d_obs > CLEARANCE / 2 and d_self > 0.0
+
+
 def test_n4_waypoints_reach_and_are_feasible(planned4, cons4):
     assert planned4.success, planned4.messages
     err = np.hypot(*(kinematics.endpoint(ARM4, planned4.q) - TARGETS4).T)
@@ -422,10 +484,13 @@ def test_n4_continuity_and_cost_as_reported(planned4):
     assert planned4.cost == pytest.approx(steps.sum(), rel=1e-14)
     jumps = np.max(np.abs(np.diff(qs, axis=0)), axis=1)
     assert np.array_equal(planned4.long_step, jumps > 0.1)
-    # at most what a collision-free greedy chain would cost: here the greedy one collides, so
-    # compare with a scene it does not (one circle off its motion: the greedy chain is free)
-    assert np.all(np.isfinite(planned4.step_distance))
-    assert planned4.min_distance == pytest.approx(np.min(planned4.step_distance))
+    # the reported clearance is the smallest over the steps, and what the dense check sees up
+    # to the two resolutions (Lipschitz: a dip of at most spacing * sum_i R_i / 2 between
+    # points of either sampling)
+    assert planned4.min_distance == np.min(planned4.step_distance)
+    dense = min(dense_check4(qs[k], qs[k + 1], SCENE4)[0] for k in range(len(TARGETS4)))
+    dense_missed = 0.5 * DENSE_RAD * obstacle_paths.lever_arms(ARM4).sum()
+    assert dense - dense_missed <= planned4.min_distance <= dense + planned4.missed
 
 
 def test_n4_cost_at_most_a_collision_free_greedy_chain():
