@@ -122,6 +122,7 @@ __all__ = [
     "DEFAULT_STEP_NO_CLEARANCE",
     "MAX_NODES",
     "SAMPLES",
+    "SAMPLES_GENERAL",
     "ObstaclePath",
     "check_motion",
     "clearance_profile",
@@ -132,8 +133,10 @@ __all__ = [
     "plan_path",
 ]
 
-#: Samples of s per (piece, branch) curve and waypoint.
+#: Samples of s per (piece, branch) curve and waypoint (n = 3).
 SAMPLES = 128
+#: n >= 4: random samples (and as many local ones) per waypoint.
+SAMPLES_GENERAL = 64
 #: check_step (rad) when the clearance is 0 (no step makes a zero bound).
 DEFAULT_STEP_NO_CLEARANCE = 0.005
 #: Points per constraint evaluation batch (memory: about 50 floats per point).
@@ -143,7 +146,7 @@ PROBES = 16
 #: First-pass stride of the edge check (every 8th sub-step, then the rest).
 _STRIDE = 8
 #: n >= 4: the most nodes kept per waypoint after its dynamic-programming step (the layer cap).
-MAX_NODES = 256
+MAX_NODES = 128
 #: n >= 4: random draws of the free angles q_1 .. q_{n-2} per kept random node (rejection).
 _DRAWS = 16
 #: n >= 4: standard deviation (rad) of the perturbations of the local samples.
@@ -534,7 +537,7 @@ def plan_path(
     objective: str = "min-norm",
     constraints: Constraints | None = None,
     *,
-    samples: int = SAMPLES,
+    samples: int | None = None,
     check_step: float | None = None,
     max_nodes: int = MAX_NODES,
     seed: int = 0,
@@ -555,9 +558,10 @@ def plan_path(
         Step cost ``redundancy.objective_value(objective, q_k, q_{k-1})``.
     constraints : constraints.Constraints, optional
         Obstacles, clearance and the other constraints (default: the pipeline's own).
-    samples : int
-        n = 3: samples of s per (piece, branch) and waypoint; n >= 4: random and local samples
-        per waypoint, of each kind (default :data:`SAMPLES`).
+    samples : int, optional
+        n = 3: samples of s per (piece, branch) and waypoint (default :data:`SAMPLES`);
+        n >= 4: random and local samples per waypoint, of each kind (default
+        :data:`SAMPLES_GENERAL`).
     check_step : float, optional
         Largest joint motion (rad) per checked sub-step; default: the one whose missed
         penetration is half the clearance (:data:`DEFAULT_STEP_NO_CLEARANCE` without one).
@@ -590,6 +594,8 @@ def plan_path(
             "(Constraints.make(arm, ...) with this arm)"
         )
     lay = C.layout(arm, c)
+    if samples is None:
+        samples = SAMPLES if n == 3 else SAMPLES_GENERAL
     if not (isinstance(samples, int) and samples >= 2):
         raise invalid(f"samples must be an int >= 2, got {samples!r}")
     if not (isinstance(max_nodes, int) and max_nodes >= 2):
