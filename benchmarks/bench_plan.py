@@ -1,16 +1,19 @@
 """Issue 12's `plan`: our joint-lattice planner vs the follow-up paper's end-point cells.
 
-Usage: ``python benchmarks/bench_plan.py [--scenes 20] [--seed 12] [--smoke] [--json FILE]``
+Usage: ``python benchmarks/bench_plan.py [--scenes 20] [--seed 12] [--clearance 0.05] [--smoke]
+[--json FILE]``
 
 The paper's arm (``presets.paper_arm()``), q0 = ``presets.Q0`` = (-0.1, 0.1, 0.1), no load,
-clearance 0.05 b. Scenes: ``paper`` (target (3.5, 3.0) past the circles (5.2, 2.3) and
-(2.6, 3.9), r 0.3, as benchmarks/bench_obstacles.py), ``gap`` (the same target behind two
-circles of r 0.5 with a gap of 0.9 b between them) and ``--scenes`` random scenes (seeded:
-2-4 circles of r 0.2-0.6 near the straight end-point segment p(q0) -> target, targets random
-in the reachable part of the workspace; scenes where q0 collides or no feasible configuration
-reaches the target are redrawn). Each planner runs under two constraint sets: ``geometric``
-(obstacles, clearance and self-collision only: the paper's setting, kinematic) and ``full``
-(the library's default physical constraints too: rest lengths > 0, stable chain).
+clearance ``--clearance`` (default 0.05 b; the baseline's QP gets the same). Scenes: ``paper``
+(target (3.5, 3.0) past the circles (5.2, 2.3) and (2.6, 3.9), r 0.3, as
+benchmarks/bench_obstacles.py), ``gap`` (the same target behind a wall of three circles on
+the ray at 28 degrees, beyond the reach: the whole arm must pass under it; the scene of
+tests/test_motion_plan.py) and ``--scenes`` random scenes (seeded: 2-4 circles of r 0.2-0.6
+near the straight end-point segment p(q0) -> target, targets random in the reachable part of
+the workspace; scenes where q0 collides or no feasible configuration reaches the target are
+redrawn). Each planner runs under two constraint sets: ``geometric`` (obstacles, clearance and
+self-collision only: the paper's setting, kinematic) and ``full`` (the library's default
+physical constraints too: rest lengths > 0, stable chain).
 
 Measured per planner and constraint set: success (status ok), collision-free along the TRUE
 swept motion (dense: every 1e-3 rad of the largest joint, ``obstacles.obstacle_distances`` of
@@ -36,10 +39,14 @@ from dualtriangle.obstacles import Circle, obstacle_distances, self_distance
 ARM = presets.paper_arm()
 Q0 = np.array(presets.Q0)
 F = np.zeros(2)
-CLEARANCE = 0.05
+CLEARANCE = 0.05  # default of --clearance
 DENSE_RAD = 1e-3
 PAPER = ((3.5, 3.0), (Circle([5.2, 2.3], 0.3), Circle([2.6, 3.9], 0.3)))
-GAP = ((3.5, 3.0), (Circle([4.62, 1.55], 0.5), Circle([4.62, 3.45], 0.5)))
+#: A wall of three circles r 0.35 on the ray at 28 degrees from radius 6.16 out (the reach is
+#: 6 b): the whole arm crosses that ray, so it must pass under the wall, folded (the test
+#: scene of tests/test_motion_plan.py; plugging the opening makes it motion_blocked).
+_RAY = np.array([math.cos(math.radians(28.0)), math.sin(math.radians(28.0))])
+GAP = ((3.5, 3.0), tuple(Circle(_RAY * r, 0.35) for r in (6.16, 6.825, 7.49)))
 
 
 def dense_clearance(Q: np.ndarray, obs) -> float:
@@ -54,7 +61,7 @@ def dense_clearance(Q: np.ndarray, obs) -> float:
     return float(min(obstacle_distances(ARM, P, obs).min(), self_distance(ARM, P).min()))
 
 
-def random_scene(rng):
+def random_scene(rng, clearance):
     p0 = kinematics.endpoint(ARM, Q0)
     while True:
         r = rng.uniform(2.5, 5.8)
@@ -65,7 +72,7 @@ def random_scene(rng):
             s = rng.uniform(0.2, 0.8)
             centre = p0 + s * (target - p0) + rng.normal(0.0, 0.6, 2)
             obs.append(Circle(centre, float(rng.uniform(0.2, 0.6))))
-        c = constraints.Constraints.make(ARM, obstacles=obs, clearance=CLEARANCE)
+        c = constraints.Constraints.make(ARM, obstacles=obs, clearance=clearance)
         if constraints.collisions(ARM, Q0, c):
             continue
         if not feasible.resolve(ARM, target, F, Q0, "min-norm", c).found:
@@ -73,15 +80,15 @@ def random_scene(rng):
         return tuple(target), tuple(obs)
 
 
-def run(scenes, smoke: bool):
+def run(scenes, smoke: bool, clearance: float):
     rows = []
     for name, (target, obs) in scenes:
         for cset in ("geometric", "full"):
             c = constraints.Constraints.make(
-                ARM, obstacles=obs, clearance=CLEARANCE, physical=cset == "full"
+                ARM, obstacles=obs, clearance=clearance, physical=cset == "full"
             )
             for planner in motion_plan.PLANNERS:
-                kw = {"h": 0.2, "samples": 16} if smoke and planner == "lattice" else {}
+                kw = {"h": 0.15, "samples": 16} if smoke and planner == "lattice" else {}
                 if smoke and planner == "cells":
                     kw = {"cells": 8}
                 t = time.perf_counter()
@@ -144,14 +151,14 @@ def main(argv=None) -> None:
     ap.add_argument("--scenes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=12)
     ap.add_argument("--smoke", action="store_true", help="tiny sizes (a quick run)")
+    ap.add_argument("--clearance", type=float, default=CLEARANCE)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     n = 1 if args.smoke else args.scenes
     rng = np.random.default_rng(args.seed)
-    scenes = [("paper", PAPER), ("gap", GAP)] + [
-        (f"random {i}", random_scene(rng)) for i in range(n)
-    ]
-    rows = run(scenes, args.smoke)
+    scenes = [("paper", PAPER), ("gap", GAP)]
+    scenes += [(f"random {i}", random_scene(rng, args.clearance)) for i in range(n)]
+    rows = run(scenes, args.smoke, args.clearance)
     print("per scene:")
     for r in rows:
         print(
@@ -159,7 +166,8 @@ def main(argv=None) -> None:
             f"cost {r['cost']:.3f} clearance {r['dense_clearance']:.3f} {r['time']:.2f} s"
         )
     print()
-    print(f"clearance {CLEARANCE} b, paper arm, q0 = {tuple(Q0)}, {len(scenes)} scenes:")
+    q0 = [float(x) for x in Q0]
+    print(f"clearance {args.clearance} b, paper arm, q0 = {q0}, {len(scenes)} scenes:")
     print(table(rows))
     if args.json:
         with open(args.json, "w") as fh:
