@@ -194,7 +194,8 @@ class ObstaclePath:
     long_step : ndarray of bool, shape (N,)
         The motion into waypoint k exceeds :data:`transition.PATH_THRESHOLD` in the largest joint.
     nodes : ndarray of int, shape (N,)
-        Feasible configurations sampled per waypoint (the graph's layer sizes).
+        Feasible configurations sampled per waypoint (the graph's layer sizes; n >= 4: the
+        feasible candidates before the cap of ``max_nodes``).
     resolution : str
         The check resolution and the discretisation, in words.
     q0 : ndarray, shape (n,)
