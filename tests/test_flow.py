@@ -14,6 +14,7 @@ import pytest
 import reference_statics
 
 from dualtriangle import Manipulator, Segment, statics
+from dualtriangle import _statics_kernels as sk
 
 DATA = np.load(Path(__file__).parent / "data" / "flow_reference.npz")
 # the arms of tests/data/make_flow_reference.py
@@ -98,6 +99,35 @@ def test_batch_equals_one_by_one_bit_for_bit():
     shared = statics._simulate_batch(arm, rest, F, starts[0])
     for k in range(len(rest)):
         assert _same(shared.q[k], statics._simulate(arm, rest[k], F[k], starts[0]).q)
+
+
+def test_the_gradient_without_the_hessian_has_the_same_bits():
+    # the flow evaluates only the gradient at the exponential-Euler point of a step
+    # (_statics_kernels.chain_gradient): the step must be the one the full evaluation gives, so
+    # the two gradients must agree in every bit; equal and unequal triangles, near the folds
+    # (|q| within 1e-12 of the limit) and at random angles, loads from zero to large
+    rng = np.random.default_rng(7)
+    for arm in (*ARMS.values(), Manipulator.symmetric(5, a=0.5)):
+        table = sk.segment_table(arm)
+        lim = arm.joint_limits
+        n = arm.n
+        for k in range(400):
+            q = rng.uniform(-1.0, 1.0, n) * lim
+            if k % 4 == 0:
+                q = np.sign(q) * (lim - 10.0 ** rng.uniform(-12, -2, n))
+            rest = rng.uniform(0.3, 1.2, (n, 2))
+            fx, fy = rng.normal(0.0, 10.0 ** rng.uniform(-3, 1), 2)
+            g_full, H = np.empty(n), np.empty((n, n))
+            sk.chain_gradient_hessian(table, q, rest, fx, fy, g_full, H)
+            g, work = np.empty(n), np.empty(n)
+            sk.chain_gradient(table, q, rest, fx, fy, g, work)
+            assert np.array_equal(g, g_full) and np.array_equal(np.signbit(g), np.signbit(g_full))
+            # and the spring's length and force factor are the same numbers either way
+            for i in range(n):
+                for d in (lim[i] - q[i], lim[i] + q[i]):
+                    L, gi, _, _ = sk.spring(d, table[i, sk.DC], table[i, sk.CC])
+                    L2, g2, _ = sk.spring_force(d, table[i, sk.DC], table[i, sk.CC])
+                    assert (L, gi) == (L2, g2)
 
 
 # two bistable segments under a small sideways load: four minima, separated by the stable

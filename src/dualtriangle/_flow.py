@@ -86,7 +86,7 @@ import math
 import numpy as np
 
 from ._jit import kernel, parallel_kernel, prange
-from ._statics_kernels import CC, K1, K2, LINK, QH, chain_gradient_hessian
+from ._statics_kernels import CC, K1, K2, LINK, QH, chain_gradient, chain_gradient_hessian
 
 __all__ = [
     "AT_STOP",
@@ -324,7 +324,8 @@ def _finish(table, rest, fx, fy, lim, q, held, side, g_abs, g, H):
 
     Held with a force below the tolerance (an equilibrium at the stop, or just inside it: a
     limit point of the redundancy resolution, 1e-14 rad inside): a Newton polish over every
-    joint finds it if it lies inside the limits. Returns (status, Newton iterations).
+    joint finds it if it lies inside the limits; q, g and H (the gradient and Hessian at q)
+    are then updated together. Returns (status, Newton iterations).
     """
     n = q.shape[0]
     any_held = False
@@ -349,6 +350,8 @@ def _finish(table, rest, fx, fy, lim, q, held, side, g_abs, g, H):
             inside = False
     if ok and inside:
         q[:] = q_p
+        g[:] = g_p
+        H[:, :] = H_p
         held[:] = False
         return OK, it
     return AT_STOP, 0
@@ -440,13 +443,15 @@ def _phi3(z):
 
 
 @kernel
-def _flow(table, rest, fx, fy, lim, q, held, g_abs):
-    """The flow from q (in place) to where the chain settles; returns (status, nit, t, gn)."""
+def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
+    """The flow from q (in place) to where the chain settles; returns (status, nit, t, gn).
+
+    ``g`` (n,) and ``H`` (n, n) hold the gradient and Hessian at q on entry, and at the end
+    point on return.
+    """
     n = q.shape[0]
     side = np.zeros(n)
     idx = np.empty(n, dtype=np.int64)
-    g = np.empty(n)
-    H = np.empty((n, n))
     g_t = np.empty(n)
     H_t = np.empty((n, n))
     L = np.empty((n, n))
@@ -457,6 +462,7 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs):
     c_r = np.empty(n)
     ph = np.empty(n)
     w = np.empty(n)
+    link_cos = np.empty(n)  # work of chain_gradient
     dq = np.empty(n)
     q_t = np.empty(n)
     g_release = _RELEASE_FRACTION * g_abs
@@ -465,7 +471,6 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs):
     t = 0.0
     h = _H_START
     settling = True  # phase 1: flow until settled, then Newton; phase 2: flow to g_abs
-    chain_gradient_hessian(table, q, rest, fx, fy, g, H)
     while True:
         if not _all_finite(g, H):
             return FAILED, nit, t, math.nan
@@ -538,7 +543,12 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs):
                 for j in range(m):
                     if idx[j] == hit:
                         dq[j] = q_t[hit] - q[hit]
-            chain_gradient_hessian(table, q_t, rest, fx, fy, g_t, H_t)
+            if hit >= 0:
+                # the step ends here (uncorrected): the Hessian too, for the next step
+                chain_gradient_hessian(table, q_t, rest, fx, fy, g_t, H_t)
+            else:
+                # only the remainder's gradient: the corrected point is evaluated below
+                chain_gradient(table, q_t, rest, fx, fy, g_t, link_cos)
             # 2. local error: the model's remainder r = g(q + dq) - g(q) - H dq drives the
             # deviation from the true flow; the third-order exponential Rosenbrock step
             # (exprb32) corrects the exponential-Euler one by -2 h V diag(phi3) V^T r, which is
@@ -633,8 +643,10 @@ def release(table, links, base, rest, fx, fy, q_start, gtol, q, held, eig, grad,
             s += grad[i] * grad[i]
         gn = math.sqrt(s)
         if not gn <= g_abs:  # released exactly at an equilibrium, it stays there
-            status, nit, t, gn = _flow(table, rest, fx, fy, lim, q, held, g_abs)
-    chain_gradient_hessian(table, q, rest, fx, fy, grad, H)
+            # grad and H: at the end point on return
+            status, nit, t, gn = _flow(table, rest, fx, fy, lim, q, held, g_abs, grad, H)
+    if not inside:
+        chain_gradient_hessian(table, q, rest, fx, fy, grad, H)
     if _all_finite(grad, H):
         _eigenvalues(H, eig)
     else:

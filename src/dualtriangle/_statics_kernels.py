@@ -47,10 +47,13 @@ __all__ = [
     "LO",
     "QH",
     "TABLE_COLUMNS",
+    "chain_gradient",
     "chain_gradient_hessian",
     "segment_table",
     "segment_terms",
+    "segment_torque",
     "spring",
+    "spring_force",
 ]
 
 #: Columns of the per-segment table of :func:`segment_table` (one row per segment).
@@ -90,19 +93,32 @@ def segment_table(arm: Manipulator, length: float = 1.0, stiffness: float = 1.0)
 
 
 @kernel
-def spring(d, dc, cc):
-    """``(L, g, B, cos d)`` of one spring at fold distance d (see the module docstring)."""
+def spring_force(d, dc, cc):
+    """``(L, g, u)`` of one spring at fold distance d: the length and the force factor that the
+    gradient needs, and ``u`` for :func:`spring` (see the module docstring)."""
     rc = math.sqrt(cc)
     h = 0.5 * d
     u = 2.0 * rc * math.sin(h)
     if dc == 0.0:
-        return abs(u), rc * math.cos(h), 0.25 * u, math.cos(d)
+        return abs(u), rc * math.cos(h), u
     L = math.hypot(dc, u)  # >= |dc| > 0
+    return L, rc * math.cos(h) * (u / L), u
+
+
+@kernel
+def spring(d, dc, cc):
+    """``(L, g, B, cos d)`` of one spring at fold distance d (see the module docstring).
+
+    L and g are :func:`spring_force`'s (the same operations, so a gradient computed without
+    the Hessian, :func:`chain_gradient`, has the same bits)."""
+    L, g, u = spring_force(d, dc, cc)
+    cosd = math.cos(d)
+    if dc == 0.0:
+        return L, g, 0.25 * u, cosd
     rho = u / L
     ratio = dc / L
-    cosd = math.cos(d)
     B = 0.25 * u * (rho * rho * rho) - cc * cosd * (ratio * ratio) / L
-    return L, rc * math.cos(h) * rho, B, cosd
+    return L, g, B, cosd
 
 
 @kernel
@@ -120,6 +136,41 @@ def segment_terms(table, i, q, r1, r2):
     M = k1 * g1 * (L1 - r1) - k2 * g2 * (L2 - r2)
     K = k1 * (cc * cos1 + r1 * B1) + k2 * (cc * cos2 + r2 * B2)
     return M, K, k1 * g1 + k2 * g2, k2 * B2 - k1 * B1
+
+
+@kernel
+def segment_torque(table, i, q, r1, r2):
+    """``M`` of segment ``i`` of ``table`` at angle q, rest r1, r2: :func:`segment_terms`'s
+    first value by the same operations, without the stiffness terms."""
+    qh = table[i, QH]
+    lo = table[i, LO]
+    dc = table[i, DC]
+    cc = table[i, CC]
+    L1, g1, _ = spring_force((qh - q) + lo, dc, cc)
+    L2, g2, _ = spring_force((qh + q) + lo, dc, cc)
+    return table[i, K1] * g1 * (L1 - r1) - table[i, K2] * g2 * (L2 - r2)
+
+
+@kernel
+def chain_gradient(table, q, rest, fx, fy, grad, link_cos):
+    """The gradient (n,) of :func:`chain_gradient_hessian`, bit for bit, without the Hessian.
+
+    ``link_cos`` (n,) is work (it ends holding ``l_j cos phi_j``); ``grad`` and ``link_cos``
+    share no memory with ``q``, ``rest`` or ``table``.
+    """
+    n = q.shape[0]
+    phi = 0.0
+    for j in range(n):
+        phi += q[j]
+        link_cos[j] = table[j, LINK] * math.cos(phi)
+        grad[j] = table[j, LINK] * math.sin(phi)
+    U = 0.0
+    W = 0.0
+    for m in range(n - 1, -1, -1):
+        U += link_cos[m]
+        W += grad[m]
+        M = segment_torque(table, m, q[m], rest[m, 0], rest[m, 1])
+        grad[m] = -M - (-fx * W + fy * U)
 
 
 @kernel

@@ -132,16 +132,6 @@ def _arm_constants(arm):
     return table, links
 
 
-def _arm_table(arm):
-    table, _ = _arm_constants(arm)
-    return table
-
-
-def _arm_links(arm):
-    _, links = _arm_constants(arm)
-    return links
-
-
 class _Potential:
     """One loaded chain in the arm's own units, for the compiled flow.
 
@@ -156,8 +146,7 @@ class _Potential:
     def __init__(self, arm, rest, F):
         b, k = arm.length_scale, arm.stiffness_scale
         self.n = arm.n
-        self.table = _arm_table(arm)
-        self.links = _arm_links(arm)
+        self.table, self.links = _arm_constants(arm)
         self.base = float(arm.base_offset)
         self.rest = np.ascontiguousarray(np.asarray(rest, dtype=float) / b)
         self.F = np.asarray(F, dtype=float) / (k * b)
@@ -263,8 +252,9 @@ class _End:
 
 
 def _gradient_norm(g):
-    # the same reduction for one release and for the rows of a batch (bit for bit)
-    return np.sqrt(np.sum(g * g, axis=-1))
+    # the same reduction for one release and for the rows of a batch (bit for bit); np.sum's
+    # own reduction, called directly (np.sum's wrapper costs a single release ~1 us)
+    return np.sqrt(np.add.reduce(g * g, axis=-1))
 
 
 def _result(arm, end, falls_to=()):
