@@ -60,6 +60,18 @@ accurate integration of the flow (DOP853 at rtol 1e-13) ends in 20 of 20 trials 
 three-segment bistable chains), from 1e-7 rad in 19 of 20 (today's LSODA: 10 of 10 at both, on
 the two-segment chain); tests/test_flow.py checks 1e-3 .. 1e-5 rad against the reference.
 
+What a step costs
+-----------------
+One eigen-decomposition of the free Hessian (:func:`_jacobi`: a chain of dependent divisions
+and square roots, about a third of a step's time), the gradient alone at the
+exponential-Euler point (:func:`_statics_kernels.chain_gradient`, the same operations and bits
+as the full evaluation's gradient: the remainder needs nothing else) and the gradient and
+Hessian at the corrected point (the next step's model). The paper arm's releases of issue 9's
+benchmark take about 25 accepted steps (almost no refused ones) and 2-3 Newton iterations;
+the step count is set by ``_STEP_TOL`` (measured, with the trust region only where the free
+Hessian is not positive definite: ~15 steps at 1e-4, ~9-12 at 1e-3), which the regression
+fixtures (nit and every bit of q) fix as it is.
+
 End of a release (the semantics of ``statics.simulate``)
 ---------------------------------------------------------
 Released at or beyond a limit: no motion (``START_BEYOND``). Released where ``|grad V| <=
