@@ -6,22 +6,24 @@ Usage: ``python benchmarks/bench_plan.py [--scenes 20] [--seed 12] [--clearance 
 The paper's arm (``presets.paper_arm()``), q0 = ``presets.Q0`` = (-0.1, 0.1, 0.1), no load,
 clearance ``--clearance`` (default 0.05 b; the baseline's QP gets the same). Scenes: ``paper``
 (target (3.5, 3.0) past the circles (5.2, 2.3) and (2.6, 3.9), r 0.3, as
-benchmarks/bench_obstacles.py), ``gap`` (the same target behind a wall of three circles on
-the ray at 28 degrees, beyond the reach: the whole arm must pass under it; the scene of
+benchmarks/bench_obstacles.py), ``gap`` (the same target behind a wall of three circles on the
+ray at 28 degrees, beyond the reach: the whole arm must pass under it; the scene of
 tests/test_motion_plan.py) and ``--scenes`` random scenes (seeded: 2-4 circles of r 0.2-0.6
-near the straight end-point segment p(q0) -> target, targets random in the reachable part of
-the workspace; scenes where q0 collides or no feasible configuration reaches the target are
-redrawn). Each planner runs under two constraint sets: ``geometric`` (obstacles, clearance and
-self-collision only: the paper's setting, kinematic) and ``full`` (the library's default
-physical constraints too: rest lengths > 0, stable chain).
+near the straight end-point segment p(q0) -> target, targets random at 3.5-5.8 b from the
+origin, angle -0.4..1.6 rad; scenes are redrawn where a circle comes within 0.6 b of the arm at
+q0, the target is unreachable or no feasible configuration reaches it). Each planner runs under
+two constraint sets: ``geometric`` (obstacles, clearance and self-collision only: the paper's
+setting, kinematic) and ``full`` (the library's default physical constraints too: rest lengths
+> 0, stable chain).
 
 Measured per planner and constraint set: success (status ok), collision-free along the TRUE
 swept motion (dense: every 1e-3 rad of the largest joint, ``obstacles.obstacle_distances`` of
-the whole outline > 0 and ``self_distance`` > 0; for a baseline motion that our check rejected,
-that rejected motion), the joint path length (``MotionPlan.cost``, sum of ||dq||_2 per step)
-over the scenes both planners solve, the smallest dense true clearance, and the time per plan
-(median). The baseline ("cells", 20 x 20) sees only the paper's joint safety discs; its motion
-is evaluated with our check afterwards (a collision there is ``status = collision``).
+the whole outline > 0 and ``self_distance`` > 0, the obstacle distance reported; for a baseline
+motion that our check rejected, that rejected motion), the joint path length
+(``MotionPlan.cost``, sum of ||dq||_2 per step) over the scenes both planners solve, the
+smallest dense true clearance, and the time per plan (median). The baseline ("cells", 20 x 20)
+sees only the paper's joint safety discs; its motion is evaluated with our check afterwards (a
+collision there is ``status = collision``).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import time
 
 import numpy as np
 
-from dualtriangle import constraints, feasible, kinematics, motion_plan, presets
+from dualtriangle import constraints, feasible, kinematics, motion_plan, presets, redundancy
 from dualtriangle.obstacles import Circle, obstacle_distances, self_distance
 
 ARM = presets.paper_arm()
@@ -41,6 +43,8 @@ Q0 = np.array(presets.Q0)
 F = np.zeros(2)
 CLEARANCE = 0.05  # default of --clearance
 DENSE_RAD = 1e-3
+#: Random scenes keep every circle this far from the arm at q0 (b).
+MIN_START_DISTANCE = 0.6
 PAPER = ((3.5, 3.0), (Circle([5.2, 2.3], 0.3), Circle([2.6, 3.9], 0.3)))
 #: A wall of three circles r 0.35 on the ray at 28 degrees from radius 6.16 out (the reach is
 #: 6 b): the whole arm crosses that ray, so it must pass under the wall, folded (the test
@@ -49,8 +53,8 @@ _RAY = np.array([math.cos(math.radians(28.0)), math.sin(math.radians(28.0))])
 GAP = ((3.5, 3.0), tuple(Circle(_RAY * r, 0.35) for r in (6.16, 6.825, 7.49)))
 
 
-def dense_clearance(Q: np.ndarray, obs) -> float:
-    """Smallest true distance (obstacles and self) along q0 -> Q[0] -> ... densely (b)."""
+def dense_clearance(Q: np.ndarray, obs) -> tuple[float, float]:
+    """Smallest true obstacle distance and self distance along q0 -> Q[0] -> ... densely (b)."""
     pts = [Q0[None]]
     prev = Q0
     for q in Q:
@@ -58,13 +62,13 @@ def dense_clearance(Q: np.ndarray, obs) -> float:
         pts.append(prev + (np.arange(1, k + 1)[:, None] / k) * (q - prev))
         prev = q
     P = np.concatenate(pts)
-    return float(min(obstacle_distances(ARM, P, obs).min(), self_distance(ARM, P).min()))
+    return float(obstacle_distances(ARM, P, obs).min()), float(self_distance(ARM, P).min())
 
 
 def random_scene(rng, clearance):
     p0 = kinematics.endpoint(ARM, Q0)
     while True:
-        r = rng.uniform(2.5, 5.8)
+        r = rng.uniform(3.5, 5.8)
         a = rng.uniform(-0.4, 1.6)
         target = np.array([r * math.cos(a), r * math.sin(a)])
         obs = []
@@ -73,8 +77,12 @@ def random_scene(rng, clearance):
             centre = p0 + s * (target - p0) + rng.normal(0.0, 0.6, 2)
             obs.append(Circle(centre, float(rng.uniform(0.2, 0.6))))
         c = constraints.Constraints.make(ARM, obstacles=obs, clearance=clearance)
-        if constraints.collisions(ARM, Q0, c):
+        # a circle close to the arm at q0 can sit inside a segment's outline (between its
+        # triangles and springs), trapped: such scenes are redrawn
+        if np.min(obstacle_distances(ARM, Q0, obs)) <= MIN_START_DISTANCE:
             continue
+        if not redundancy.ik(ARM, target, Q0).success:
+            continue  # outside the workspace or the joint limits
         if not feasible.resolve(ARM, target, F, Q0, "min-norm", c).found:
             continue
         return tuple(target), tuple(obs)
@@ -97,7 +105,7 @@ def run(scenes, smoke: bool, clearance: float):
                 )
                 dt = time.perf_counter() - t
                 motion = plan.q if plan.success else plan.rejected
-                d = dense_clearance(motion, obs) if len(motion) else math.nan
+                d, sd = dense_clearance(motion, obs) if len(motion) else (math.nan, math.nan)
                 rows.append(
                     {
                         "scene": name,
@@ -106,7 +114,8 @@ def run(scenes, smoke: bool, clearance: float):
                         "status": plan.status,
                         "cost": plan.cost,
                         "dense_clearance": d,
-                        "free": bool(len(motion) and d > 0.0),
+                        "self_distance": sd,
+                        "free": bool(len(motion) and d > 0.0 and sd > 0.0),
                         "time": dt,
                         "message": plan.message,
                     }
@@ -163,7 +172,8 @@ def main(argv=None) -> None:
     for r in rows:
         print(
             f"  {r['scene']:10s} {r['constraints']:9s} {r['planner']:7s} {r['status']:15s} "
-            f"cost {r['cost']:.3f} clearance {r['dense_clearance']:.3f} {r['time']:.2f} s"
+            f"cost {r['cost']:.3f} clearance {r['dense_clearance']:.3f} self "
+            f"{r['self_distance']:.3f} {r['time']:.2f} s"
         )
     print()
     q0 = [float(x) for x in Q0]

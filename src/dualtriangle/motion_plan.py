@@ -375,7 +375,7 @@ def plan_motion(
     lay = C.layout(arm, c)
     n = arm.n
 
-    def fail(status, message, detail="", **kw):
+    def finish(status, message, detail="", **kw):
         res = _resolution(planner, arm, step, missed, c.clearance, detail or planner)
         return _result(
             status, message, q0, T, n, step, missed, ms, planner, objective, res, arm=arm, **kw
@@ -386,15 +386,15 @@ def plan_motion(
     lim = arm.joint_limits
     for i in range(n):
         if not abs(q0[i]) < lim[i]:
-            return fail(
+            return finish(
                 "start_infeasible", messages.start_beyond_joint_limit(f"q0[{i}]", q0[i], lim[i])
             )
     hit = C.collisions(arm, q0, c)
     if hit:
-        return fail("collision", messages.q0_in_collision(q0, hit, c.clearance))
+        return finish("collision", messages.q0_in_collision(q0, hit, c.clearance))
     g0, _ = C.constraint_values(arm, q0, F, c)
     if not bool(C.feasible_mask(g0, lay)):
-        return fail(
+        return finish(
             "start_infeasible", "q0 itself violates " + ", ".join(feasible.violated_names(g0, lay))
         )
 
@@ -403,20 +403,20 @@ def plan_motion(
     reach = redundancy.ik(arm, T, q0, objective)
     Qg, has = op._nodes(arm, T, F, c, lay, samples)
     if not (reach.success and has):
-        return fail(
+        return finish(
             "unreachable",
             f"target {T.tolist()} is outside the workspace or the joint limits"
             + (f" ({reach.message})" if reach.message else ""),
         )
     out = feasible.resolve(arm, T, F, q0, objective, c)
     if not out.found:
-        return fail(feasible.blocking_status(out.blocking), out.message)
+        return finish(feasible.blocking_status(out.blocking), out.message)
 
     if planner == "cells":
         return _plan_cells(arm, T, F, q0, objective, c, lay, step, missed, ms, cells, substeps,
-                           progress, fail)  # fmt: skip
+                           progress, finish)  # fmt: skip
     return _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, hh, samples, Qg,
-                         out.q, progress, fail)  # fmt: skip
+                         out.q, progress, finish)  # fmt: skip
 
 
 def _positive(name, v) -> float:
@@ -431,7 +431,7 @@ def _positive(name, v) -> float:
 
 
 def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples, Qg, qstar,
-                  progress, fail):  # fmt: skip
+                  progress, finish):  # fmt: skip
     n = arm.n
     forces = [F]
     checked = 0
@@ -448,7 +448,7 @@ def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples
             "direct straight motion to the exact feasible optimum (feasible.resolve), free: the "
             "shortest motion to the feasible solution set in the objective's norm"
         )
-        return fail("ok", "", detail, Q=Q, nodes=2, expanded=checked,
+        return finish("ok", "", detail, Q=Q, nodes=2, expanded=checked,
                     min_distance=_swept(arm, Q, c, step))  # fmt: skip
 
     # 2. the lattice
@@ -554,7 +554,7 @@ def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples
         valid[todo[good]] = True
         live[todo[~good]] = False
     if path is None and rnd == _MAX_ROUNDS - 1 and np.isfinite(dist[best]):
-        return fail(
+        return finish(
             "motion_blocked",
             f"the lattice search stopped after {_MAX_ROUNDS} rounds of lazy edge validation "
             "without a path whose every motion passes the check",
@@ -563,7 +563,7 @@ def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples
     if path is None:
         blockers = _blockers(arm, G, gv, free, lay, grid_id, dist[:m0] if M else None, K)
         what = ", ".join(blockers) if blockers else "the checked motions"
-        return fail(
+        return finish(
             "motion_blocked",
             f"target {T.tolist()} has feasible configurations, but no collision-free feasible "
             f"motion from q0 to any of them was found on the lattice (h = {float(sp.max()):.3g} "
@@ -590,7 +590,7 @@ def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples
     final = check(Q[:-1], Q[1:])
     if not final.all():  # pragma: no cover - the same deterministic check passed before
         raise RuntimeError("motion_plan: a checked edge failed its re-check")
-    return fail(
+    return finish(
         "ok", "", _lattice_detail(sp, K, len(goals), samples), Q=Q, nodes=M, expanded=checked,
         min_distance=_swept(arm, Q, c, step),
     )  # fmt: skip
@@ -642,7 +642,7 @@ def _polish(arm, q, T) -> np.ndarray:
 
 
 def _plan_cells(arm, T, F, q0, objective, c, lay, step, missed, ms, cells, substeps, progress,
-                fail):  # fmt: skip
+                finish):  # fmt: skip
     from .linearized_obstacles import _circles
 
     obs = _circles(c.obstacles)
@@ -699,7 +699,7 @@ def _plan_cells(arm, T, F, q0, objective, c, lay, step, missed, ms, cells, subst
                     conf[nb] = conf[cell] + list(seq)
                     heapq.heappush(heap, (cost, nb))
     if goal not in done:
-        return fail(
+        return finish(
             "motion_blocked",
             f"the baseline's cell search found no sequence of linearised steps from the cell of "
             f"p(q0) {[int(x) for x in start]} to the target's cell {[int(x) for x in goal]} "
@@ -717,7 +717,7 @@ def _plan_cells(arm, T, F, q0, objective, c, lay, step, missed, ms, cells, subst
         if not geo_ok.all():
             k = int(np.flatnonzero(~geo_ok)[0])
             names = C.collisions(arm, Q[k + 1], c) or _worst_on(arm, Q[k], Q[k + 1], c, step)
-            return fail(
+            return finish(
                 "collision",
                 f"the baseline's motion (step {k + 1} of {len(Q) - 1}, towards end-point "
                 f"{np.round(kinematics.endpoint(arm, Q[k + 1]), 4).tolist()}) hits "
@@ -730,12 +730,12 @@ def _plan_cells(arm, T, F, q0, objective, c, lay, step, missed, ms, cells, subst
     if not okall.all():
         k = int(np.flatnonzero(~okall)[0])
         names = feasible.violated_names(gl[k], lay) or ["a constraint between configurations"]
-        return fail(
+        return finish(
             "infeasible",
             f"the baseline's motion violates {', '.join(names)} at step {k + 1} of {len(Q) - 1}",
             detail, rejected=Q[1:], **kw,
         )  # fmt: skip
-    return fail("ok", "", detail, Q=Q, **kw)
+    return finish("ok", "", detail, Q=Q, **kw)
 
 
 def _worst_on(arm, qa, qb, c, step) -> list[str]:
