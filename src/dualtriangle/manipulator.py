@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,16 +94,24 @@ class Manipulator:
         """``k b^2``: the unit of energies, torques and Hessian entries."""
         return self.stiffness_scale * self.length_scale**2
 
-    @property
+    @functools.cached_property
     def link_lengths(self) -> np.ndarray:
-        """``l_i``, shape (n,): joint i to joint i+1 (``b2(i) + b1(i+1)``), and ``b2(n)`` last."""
-        s = self.segments
-        return np.array([s[i].b2 + (s[i + 1].b1 if i + 1 < len(s) else 0.0) for i in range(len(s))])
+        """``l_i``, shape (n,): joint i to joint i+1 (``b2(i) + b1(i+1)``), and ``b2(n)`` last.
 
-    @property
+        Computed once per arm (the arm is immutable) and read-only: every solver call reads it,
+        and for long chains building it was a measurable part of a call.
+        """
+        s = self.segments
+        out = np.array([s[i].b2 + (s[i + 1].b1 if i + 1 < len(s) else 0.0) for i in range(len(s))])
+        out.setflags(write=False)
+        return out
+
+    @functools.cached_property
     def joint_limits(self) -> np.ndarray:
-        """``q_lim`` of every segment, shape (n,) (rad)."""
-        return np.array([s.joint_limit for s in self.segments])
+        """``q_lim`` of every segment, shape (n,) (rad); computed once, read-only."""
+        out = np.array([s.joint_limit for s in self.segments])
+        out.setflags(write=False)
+        return out
 
     @property
     def reach(self) -> float:

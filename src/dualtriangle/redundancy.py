@@ -362,8 +362,11 @@ def _solve_general(arm, T, q0, objective, tol, progress=None):
     Without ``progress`` the targets run over the cores (``_chain_ik.solve_batch``; one
     target directly, ``solve_target``, without the threads' start-up); with it,
     one start after the other, ``progress(j m + k, N m, nit)`` after start k of target j
-    (``m = _chain_ik.N_STARTS``, nit its Newton iterations). Both run the same compiled
-    per-start code and pick the best the same way, so the answers are equal bit for bit.
+    (``m = _chain_ik.N_STARTS``, nit its Newton iterations), every start run to the end.
+    Without it a start is abandoned once a converged stage estimates that it ends above the
+    best earlier start (``_chain_ik.PRUNE_SAFETY``; docs/conventions.md, "Solver guarantees");
+    the answers are still equal bit for bit (tested:
+    ``test_abandoned_starts_never_change_the_answer``).
     """
     from . import _chain_ik as ck
 
@@ -715,8 +718,8 @@ def ik(
         T_bad = T[bad].tolist()
         r_bad = r[bad].tolist() if isinstance(r, np.ndarray) else [r] * len(bad)
         q_bad = q[bad].tolist() if objective == "linearized" else None
-        q0_s = _fmt(q0)
-        limits_s = _fmt(limits)
+        q0_s = _fmt(q0) if bad else ""  # 17 digits per entry: only for a message
+        limits_s = _fmt(limits) if bad else ""
         annulus = f"the workspace annulus [{rmin:.17g}, {rmax:.17g}]"
 
         def explain(j: int, where: str) -> str:
