@@ -152,3 +152,52 @@ def test_draw_manipulator_spring_colors():
             )
     finally:
         plt.close(fig)
+
+
+def test_draw_obstacles_shapes_and_the_clipped_half_plane():
+    from matplotlib.figure import Figure
+
+    from dualtriangle import obstacles, plots
+
+    ax = Figure().subplots()
+    ax.set_xlim(-2.0, 3.0)
+    ax.set_ylim(-1.0, 1.0)
+    tri = np.array([[1.0, 0.0], [2.0, 0.0], [1.5, 0.5]])
+    drawn = plots.draw_obstacles(
+        ax, [obstacles.Circle([0.5, 0.2], 0.3), obstacles.Polygon(tri), obstacles.BASE_WALL]
+    )
+    circle, poly, wall = drawn
+    assert tuple(circle.center) == (0.5, 0.2) and circle.radius == 0.3
+    np.testing.assert_array_equal(poly.get_xy()[:3], tri)
+    # x < 0 inside the box [-2, 3] x [-1, 1]: the rectangle [-2, 0] x [-1, 1], area 4 (shoelace)
+    P = wall.get_xy()[:-1]
+    area = 0.5 * abs(np.dot(P[:, 0], np.roll(P[:, 1], -1)) - np.dot(P[:, 1], np.roll(P[:, 0], -1)))
+    assert area == pytest.approx(4.0, rel=1e-12)
+    assert P[:, 0].max() == pytest.approx(0.0, abs=1e-15) and P[:, 0].min() == -2.0
+    # a half-plane outside the box draws nothing; a non-obstacle is a clear error
+    assert plots.draw_obstacles(ax, [obstacles.HalfPlane([1.0, 0.0], -5.0)]) == []
+    with pytest.raises(dt.DualTriangleError, match="obstacles: not an obstacle"):
+        plots.draw_obstacles(ax, ["circle"])
+
+
+def test_animate_draws_the_obstacles_in_every_frame(capsys, tmp_path, path_csv):
+    gif_plain, gif_obs = tmp_path / "plain.gif", tmp_path / "obs.gif"
+    for out, extra in ((gif_plain, ()), (gif_obs, ("--obstacle", "circle", 5.0, 2.0, 0.4))):
+        code, obj, _ = run(
+            capsys, "animate", "--from", path_csv, "--out", out, "--dpi", 40, "--no-progress",
+            *extra,
+        )  # fmt: skip
+        assert code == 0 and obj["frames"] == 4
+    red = []
+    for gif in (gif_plain, gif_obs):
+        with Image.open(gif) as im:
+            counts = []
+            for k in range(im.n_frames):
+                im.seek(k)
+                a = np.asarray(im.convert("RGB"), dtype=int)
+                # the obstacle colour (#a50f15 at alpha 0.8 on white: about (183, 63, 68))
+                is_red = (a[..., 0] > 150) & (a[..., 1] < 100) & (a[..., 2] < 110)
+                counts.append(int(np.sum(is_red)))
+            red.append(counts)
+    # the disc of radius 0.4 b is tens of pixels at this size, in every frame; none without it
+    assert min(red[1]) > 30 + max(red[0])

@@ -82,3 +82,19 @@ def test_skip_slow_still_prints_every_row():
         name = line.split(" | ")[0].rstrip()
         if name in SLOW | NEED_SLOW:
             assert "skipped" in line, line
+
+
+def test_obstacle_benchmarks_smoke_print_their_tables():
+    """bench_obstacles (three methods along an end-point path) and bench_plan (the motion
+    planners) still run in their smoke modes and print their markdown comparison tables."""
+    for name, needle in (
+        ("bench_obstacles.py", "planned"),
+        ("bench_plan.py", "lattice"),
+    ):
+        script = RUN.parent / name
+        out = subprocess.run(
+            [sys.executable, str(script), "--smoke"], capture_output=True, text=True, timeout=900
+        )
+        assert out.returncode == 0, out.stderr[-2000:]
+        table = [line for line in out.stdout.splitlines() if line.startswith("|")]
+        assert len(table) >= 3 and any(needle in line for line in table), out.stdout[-2000:]

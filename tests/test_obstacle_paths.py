@@ -601,12 +601,6 @@ def test_quasistatic_transition_commands_lie_on_the_checked_motion(planned, cons
         np.testing.assert_allclose(tr.q, qb, rtol=0, atol=1e-7)
 
 
-@pytest.mark.xfail(
-    raises=DualTriangleError,
-    strict=True,
-    reason="transition.quasistatic with obstacle constraints raises: its _Checker packs "
-    "constraints.params(c) without the arm (NOTES-n4.md, the one-line fix in transition.py)",
-)
 def test_solve_path_plan_quasistatic_one_transition_per_long_step(planned):
     res = pipeline.solve_path(
         ARM, TARGETS, FORCE, q0=Q0, obstacles=SCENE, clearance=CLEARANCE, plan=True,

@@ -30,7 +30,7 @@ from .errors import STATUS_CODES, DualTriangleError, Status
 from .kinematics import endpoint, jacobian, joint_positions, triangle_corners
 from .loads import joint_torques, load_margin, potential_hessian
 from .manipulator import Manipulator
-from .pipeline import PathResult, SolveResult, circle_path, line_path, solve, solve_path
+from .pipeline import PathResult, SolveResult, circle_path, line_path, solve, solve_path, solve_plan
 from .redundancy import OBJECTIVES, IKResult, ik
 from .segment import (
     ControlLawResult,
@@ -89,6 +89,7 @@ __all__ = [
     "simulate",
     "solve",
     "solve_path",
+    "solve_plan",
     "spring_energy",
     "spring_lengths",
     "statics",

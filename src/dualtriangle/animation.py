@@ -230,6 +230,7 @@ def animate(
     size: tuple[float, float] = (6.4, 4.8),
     title: str | None = None,
     progress: bool | Callable[[int, int], None] = True,
+    obstacles=(),
 ) -> Path:
     """Render the frames to a GIF or MP4 file.
 
@@ -247,6 +248,8 @@ def animate(
     title : str, optional
     progress : bool or callable
         True: a tqdm bar on stderr; a callable ``progress(i, n)`` after frame i.
+    obstacles : sequence of obstacles.Circle, Polygon, HalfPlane
+        Drawn in every frame (:func:`plots.draw_obstacles`), e.g. for a planned move.
 
     Returns
     -------
@@ -259,7 +262,7 @@ def animate(
     from matplotlib import animation as manim
     from matplotlib import cm, colors
 
-    from .plots import draw_manipulator
+    from .plots import draw_manipulator, draw_obstacles
 
     out = Path(out)
     for name, v in (("fps", fps), ("dpi", dpi)):
@@ -273,7 +276,15 @@ def animate(
     cmap = matplotlib.colormaps["coolwarm"]
     corners = kinematics.triangle_corners(arm, q).reshape(len(q), -1, 2)
     ends = kinematics.endpoint(arm, q)
-    pts = np.concatenate([corners.reshape(-1, 2), frames.targets.reshape(-1, 2)])
+    obstacles = list(obstacles)
+    # the frame shows the circles and polygons whole (a half-plane is clipped to the frame)
+    shapes = [
+        o.center + o.radius * np.array([[-1, -1], [1, 1]])
+        for o in obstacles
+        if hasattr(o, "radius")
+    ]
+    shapes += [o.vertices for o in obstacles if hasattr(o, "vertices")]
+    pts = np.concatenate([corners.reshape(-1, 2), frames.targets.reshape(-1, 2), *shapes])
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     b = arm.length_scale
     lo, hi = pts.min(axis=0) - 0.6 * b, pts.max(axis=0) + 0.6 * b
@@ -303,6 +314,7 @@ def animate(
         ax.text(0.02, 0.97, frames.counter[f], transform=ax.transAxes, va="top", fontsize=9)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
+        draw_obstacles(ax, obstacles)
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("x / b")
         ax.set_ylabel("y / b")

@@ -73,6 +73,10 @@ DEMO_FORCE = presets.FORCE
 DEMO_END_FRACTION = 0.85
 #: Waypoints of a ``path --line`` / ``--circle`` without ``--points``.
 PATH_POINTS = 20
+#: The objectives a motion plan minimises (the norms of the joint steps) and its planners
+#: (:mod:`dualtriangle.motion_plan`; kept here so that --help costs no import).
+PLAN_OBJECTIVES = ("min-norm", "sum-abs", "max-abs")
+PLANNERS = ("lattice", "cells")
 #: Paths with at least this many waypoints report progress on stderr every ~10 % (not on a
 #: terminal; a terminal gets a progress bar for every path).
 PROGRESS_MIN_POINTS = 50
@@ -199,10 +203,11 @@ def _transition_option(p) -> None:
     )
 
 
-def _constraint_options(p, *, load: bool = True) -> None:
-    """The constraints of the feasible resolution (solve, path, demo; ik: --joint-ranges)."""
+def _constraint_options(p, *, load: bool = True, feasible: bool = True) -> None:
+    """The constraints of the feasible resolution (solve, path, demo; ik: --joint-ranges;
+    plan: all but --feasible, which a plan always is)."""
     g = p.add_argument_group("constraints (issue 10; units of b and k b^2)")
-    if load:
+    if load and feasible:
         g.add_argument(
             "--feasible",
             action="store_true",
@@ -210,6 +215,7 @@ def _constraint_options(p, *, load: bool = True) -> None:
             help="the best configuration over those that satisfy every constraint (the "
             "global optimum of the objective; default: the paper's least-motion one, checked)",
         )
+    if load:
         g.add_argument(
             "--rest-length-bounds",
             type=_finite_or_inf,
@@ -592,11 +598,51 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--plan",
         action="store_true",
-        help="with --obstacle (3 segments): plan the whole path first, so that the motion "
+        help="with --obstacle: plan the whole path first, so that the motion "
         "between waypoints is collision-free too (least total motion over the sampled free "
         "configurations; JSON 'plan' says what is guaranteed)",
     )
     p.set_defaults(handler=_cmd_path)
+
+    p = sub.add_parser(
+        "plan",
+        parents=[common, _arm_options(objectives=PLAN_OBJECTIVES)],
+        help="plan a collision-free motion from q0 to a target (X, Y) into a path CSV",
+        description=(
+            "Plan a motion from q0 to a configuration reaching (X, Y) that keeps clear of the "
+            "obstacles (and itself) and keeps every constraint along the whole swept motion, "
+            "shortest in the objective's norm (min-norm: the 2-norm of the joint steps, "
+            "sum-abs: the 1-norm, max-abs: the largest joint); then solve every planned "
+            "configuration as a path waypoint (control law, checks, simulation from the "
+            "previous one), written as a path CSV that path --csv and animate read."
+        ),
+    )
+    p.add_argument("x", type=_finite, metavar="X", help="target end-point x (units of b)")
+    p.add_argument("y", type=_finite, metavar="Y", help="target end-point y (units of b)")
+    p.add_argument(
+        "--planner",
+        choices=PLANNERS,
+        default="lattice",
+        help="lattice (default): a graph search in joint space, shortcut and re-checked; "
+        "cells: the follow-up paper's dynamic programming over a 20 x 20 grid of end-point "
+        "cells with its linearised steps (a baseline)",
+    )
+    _constraint_options(p, feasible=False)
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE.csv",
+        help="path CSV to write, row by row as the planned waypoints are solved",
+    )
+    p.add_argument(
+        "--figure",
+        default=None,
+        metavar="FILE.png",
+        help="also draw the arm along the motion among the obstacles and the clearance along "
+        "the swept motion",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress on stderr")
+    p.set_defaults(handler=_cmd_plan)
 
     p = sub.add_parser(
         "demo",
@@ -754,6 +800,21 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="N",
         help="number of frames (default: every waypoint of a path, 120 of a time series)",
+    )
+    p.add_argument(
+        "--obstacle",
+        nargs="+",
+        action="append",
+        default=None,
+        metavar="KIND",
+        help="an obstacle to draw in every frame (repeatable): 'circle X Y R' or 'polygon X1 Y1 "
+        "X2 Y2 X3 Y3 ...', as for plan and path (default: the config file's obstacles)",
+    )
+    p.add_argument(
+        "--base-wall",
+        action="store_true",
+        default=None,
+        help="draw the half-plane x < 0 behind the base (as for plan and path)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=_cmd_animate)
@@ -1417,7 +1478,7 @@ class _PathProgress:
     :data:`PROGRESS_INTERVAL` seconds, so that a log shows that a slow path is alive.
     """
 
-    def __init__(self, label: str, total: int, enabled: bool = True, stream=None):
+    def __init__(self, label: str, total: int | None, enabled: bool = True, stream=None):
         self.label = label
         self.total = total
         self.stream = sys.stderr if stream is None else stream
@@ -1425,12 +1486,16 @@ class _PathProgress:
         self.bar = None
         self.t0 = self.t_last = time.perf_counter()
         self.last = -1
-        if enabled and _is_tty(self.stream):
+        if total is not None:  # None (a plan's rows are not known yet): the bar at the first row
+            self._open(total)
+
+    def _open(self, total: int) -> None:
+        if self.enabled and _is_tty(self.stream):
             from tqdm import tqdm
 
             self.bar = tqdm(
                 total=total,
-                desc=label,
+                desc=self.label,
                 unit="waypoint",
                 file=self.stream,
                 **_bar_size(self.stream),
@@ -1439,6 +1504,9 @@ class _PathProgress:
     def __call__(self, i: int, n: int) -> None:
         if not self.enabled:
             return
+        if self.total is None:
+            self.total = n
+            self._open(n)
         done = min(i + 1, n)
         if self.bar is not None:
             self.bar.update(done - self.bar.n)
@@ -1687,28 +1755,50 @@ def _run_path(
     progress,
     transition: str = "direct",
     constraints: dict | None = None,
+    planner: str | None = None,
 ) -> _PathRun:
-    """Solve a path into the CSV ``out`` (row by row); the summary is PathResult's own counts."""
-    from .pipeline import solve_path
+    """Solve a path into the CSV ``out`` (row by row); the summary is PathResult's own counts.
 
-    m = len(targets)
+    With ``planner``, ``targets`` is the one target of a motion plan
+    (:func:`pipeline.solve_plan`): the rows are the planned configurations."""
+    from .pipeline import solve_path, solve_plan
+
     rows = _CsvRows(out, arm.n)
     try:
-        res = solve_path(
-            arm,
-            targets,
-            force=force,
-            q0=q0,
-            objective=objective,
-            simulate=True,
-            progress=progress,
-            on_waypoint=rows,
-            transition=transition,
-            **(constraints or {}),
-        )
+        if planner is None:
+            m = len(targets)
+            res = solve_path(
+                arm,
+                targets,
+                force=force,
+                q0=q0,
+                objective=objective,
+                simulate=True,
+                progress=progress,
+                on_waypoint=rows,
+                transition=transition,
+                **(constraints or {}),
+            )
+        else:
+            m = 0  # unknown until the plan is made
+            res = solve_plan(
+                arm,
+                targets,
+                force=force,
+                q0=q0,
+                objective=objective,
+                simulate=True,
+                progress=progress,
+                on_waypoint=rows,
+                planner=planner,
+                **(constraints or {}),
+            )
+            m = len(res.targets)
     except KeyboardInterrupt:
         raise _Interrupted(
-            f"interrupted (Ctrl-C) after {rows.count} of {m} waypoints: "
+            f"interrupted (Ctrl-C) after {rows.count}"
+            + (f" of {m}" if m else "")
+            + " waypoints: "
             + (
                 f"{_plural(rows.count, 'row')} written to {out}"
                 if rows.count
@@ -1829,6 +1919,77 @@ def _cmd_path(args) -> _Report:
         return _Report({"status": "ok", **s}, text)
     code, message = run.first_error
     return _error_report(code, message, extra=s, text=text)
+
+
+def _cmd_plan(args) -> _Report:
+    config = _config(args)
+    arm = _arm(args, config)
+    q0 = cfg.resolve_q0(config, args.q0, arm)
+    force = cfg.resolve_force(config, args.force)
+    objective = cfg.resolve_objective(config, args.objective)
+    if objective not in PLAN_OBJECTIVES:
+        raise invalid(
+            f"plan: --objective must be one of {list(PLAN_OBJECTIVES)}, got {objective!r}"
+        )
+    out = _out_file(args.out)
+    figure = _out_file(args.figure) if args.figure else None
+    if figure is not None:
+        _need_matplotlib("plan --figure")
+    kwargs = _constraint_kwargs(args, config)
+    kwargs.pop("feasible", None)  # a plan is feasible by construction (a config file's key)
+    progress = _PathProgress("plan", None, enabled=not args.no_progress)
+    if not args.no_progress:
+        print(f"plan: planning ({args.planner}) ...", file=sys.stderr, flush=True)
+    run = _run_path(
+        arm, np.array([args.x, args.y]), force, q0, objective, out, progress, "direct", kwargs,
+        planner=args.planner,
+    )  # fmt: skip
+    res = run.result
+    s = {**run.summary, "planner": args.planner}
+    if figure is not None and bool(np.all(res.success)):
+        s["figure"] = str(_plan_figure(arm, res, np.asarray(q0, dtype=float), kwargs, figure))
+    b = arm.length_scale
+    plan = s.get("plan", {})
+    text = (
+        f"plan ({args.planner}): {s['points']} waypoints, {s['solved']} solved"
+        + (f", failed {s['failed']}" if s["failed"] else "")
+        + (
+            f"; path length {_fmt(plan['cost'], 4)} ({objective} norm, rad), clearance along "
+            f"the swept motion {_fmt(plan['min_distance'], 3)} b (missed penetration at most "
+            f"{_fmt(plan['missed_penetration'], 2)} b)"
+            if plan and math.isfinite(plan["cost"])
+            else ""
+        )
+        + f"; largest end-point error {_fmt(s['max_endpoint_error'], 3)}"
+        + _path_target_words(s["max_target_error"], b, objective)
+        + f"; wrote {s['file']}"
+    )
+    if run.first_error is None:
+        return _Report({"status": "ok", **s}, text)
+    code, message = run.first_error
+    return _error_report(code, message, extra=s, text=text)
+
+
+def _plan_figure(arm, res, q0: np.ndarray, kwargs: dict, file: Path) -> Path:
+    """``plan --figure``: the arm along the planned motion and the clearance along it."""
+    from .obstacle_paths import path_figure
+    from .obstacles import BASE_WALL
+
+    obstacles = list(kwargs.get("obstacles") or ()) + (
+        [BASE_WALL] if kwargs.get("base_wall") else []
+    )
+    shown = _PlanShown(q=res.q, q0=q0, targets=res.targets, min_distance=res.plan_min_distance)
+    return path_figure(shown, arm, obstacles, file, clearance=kwargs.get("clearance"), shown=5)
+
+
+@dataclass(frozen=True)
+class _PlanShown:
+    """The fields of a planned motion :func:`obstacle_paths.path_figure` draws."""
+
+    q: np.ndarray
+    q0: np.ndarray
+    targets: np.ndarray
+    min_distance: float
 
 
 def _path_ellipses(arm, res, force, file: Path) -> Path:
@@ -2561,6 +2722,16 @@ def _cmd_mujoco_path(args) -> _Report:
     return _error_report(str(mv.status), mv.message, extra=summary, text=text)
 
 
+def _drawn_obstacles(args, config) -> list:
+    """The obstacles ``--obstacle`` / ``--base-wall`` (else the config file's) as objects."""
+    from .obstacles import BASE_WALL
+
+    kw = cfg.resolve_constraints(
+        config, obstacles=_obstacles_from(args.obstacle), base_wall=args.base_wall
+    )
+    return list(kw.get("obstacles") or ()) + ([BASE_WALL] if kw.get("base_wall") else [])
+
+
 def _cmd_animate(args) -> _Report:
     config = _config(args)
     arm = _arm(args, config)
@@ -2571,9 +2742,10 @@ def _cmd_animate(args) -> _Report:
     if out.suffix.lower() not in (".gif", ".mp4"):
         raise invalid(f"--out must be a .gif or .mp4 file, got {args.out!r}")
     frames = read_frames(arm, args.source, args.frames)
+    obstacles = _drawn_obstacles(args, config)
     bar = _PathProgress("animate", len(frames.q), enabled=not args.no_progress)
     try:
-        animate(arm, frames, out, fps=args.fps, dpi=args.dpi, progress=bar)
+        animate(arm, frames, out, fps=args.fps, dpi=args.dpi, progress=bar, obstacles=obstacles)
     finally:
         bar.close()
     payload = {"file": str(out), "frames": len(frames.q), "kind": frames.kind}

@@ -104,6 +104,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -949,8 +950,25 @@ def confirm(arm: Manipulator, path: ObstaclePath, force: ArrayLike, q0: ArrayLik
     return err
 
 
+class DrawnPath(Protocol):
+    """What :func:`clearance_profile` and :func:`path_figure` read of a path: an
+    :class:`ObstaclePath`, a :class:`motion_plan.MotionPlan`, or any object with these."""
+
+    @property
+    def q(self) -> np.ndarray: ...  # (N, n), NaN rows where not solved
+
+    @property
+    def q0(self) -> np.ndarray: ...  # (n,)
+
+    @property
+    def targets(self) -> np.ndarray: ...  # (N, 2)
+
+    @property
+    def min_distance(self) -> float: ...
+
+
 def clearance_profile(
-    arm: Manipulator, path: ObstaclePath, obstacles, points: int = 50
+    arm: Manipulator, path: DrawnPath, obstacles, points: int = 50
 ) -> tuple[np.ndarray, np.ndarray]:
     """The smallest obstacle distance along the planned motion, densely.
 
@@ -984,14 +1002,15 @@ def clearance_profile(
 
 
 def path_figure(
-    path: ObstaclePath, arm: Manipulator, obstacles, file, *, clearance=None, shown: int = 4
+    path: DrawnPath, arm: Manipulator, obstacles, file, *, clearance=None, shown: int = 4
 ):
     """Figure: the arm at several waypoints among the obstacles, and the clearance along the
     path.
 
     Parameters
     ----------
-    path : ObstaclePath
+    path : DrawnPath
+        An :class:`ObstaclePath`, a :class:`motion_plan.MotionPlan` or the like.
     arm : Manipulator
     obstacles : sequence of obstacles.Circle, Polygon, HalfPlane
     file : str or Path

@@ -75,6 +75,7 @@ __all__ = [
     "line_path",
     "solve",
     "solve_path",
+    "solve_plan",
 ]
 
 #: A simulated end-point farther than this from where the pipeline put it (in units of b of
@@ -552,6 +553,7 @@ def _solve(
     batch = _Batch.start(arm, T, F, q0, objective, simulate, single)
     batch.cons = cons
     batch.feasible = feasible
+    batch.given = q_given is not None
     _stage_eq2(batch)  # eq. (2) for the parameters: unstable_parameters
     _stage_q0(batch)  # q0 within the limits: joint_limits
     if q_given is not None:
@@ -642,6 +644,8 @@ class _Batch:
     # the constraints (None: the paper's checks alone) and feasible=True's figures
     cons: _constraints.Constraints | None = None
     feasible: bool = False
+    # q_given: a planned configuration, whose straight motion from q0 the plan has checked
+    given: bool = False
     active: np.ndarray | None = None  # (N,) object: tuple of str
     cost: np.ndarray | None = None  # (N,)
 
@@ -927,11 +931,12 @@ def _stage_hint(batch: _Batch) -> None:
     objective: one feasible resolution per such failure."""
     if batch.objective in _STEPPED:
         return
+    hinted = [i for i in range(batch.status.shape[0]) if batch.status[i] in _HINTED]
+    if not hinted:
+        return  # the usual case: no constraint object built (microseconds of a single solve)
     arm = batch.arm
     cons = batch.cons if batch.cons is not None else _constraints.Constraints.make(arm)
-    for i in range(batch.status.shape[0]):
-        if batch.status[i] not in _HINTED:
-            continue
+    for i in hinted:
         out = _feasible.resolve(
             arm, batch.target[i], batch.force[i], batch.q0, batch.objective, cons, q_free=None
         )
@@ -1126,7 +1131,16 @@ def _stage_transition(batch: _Batch) -> None:
     batch.trans = trans
     b = batch.arm.length_scale
     ref = batch.endpoint if batch.objective in _STEPPED else batch.target
+    cons = batch.cons
     for i in np.flatnonzero(batch.ok):
+        if cons is not None and cons.obstacles and not batch.given:
+            # the transition checks its commanded configurations (every 1/8 of a step of at
+            # most MAX_JOINT_STEP); the whole straight motion is checked here first at the
+            # resolution of the planned paths (missed penetration clearance / 2)
+            blocked = _motion_blocker(batch.arm, batch.q0, batch.q[i], batch.force[i], cons)
+            if blocked:
+                batch.fail(int(i), "transition_infeasible", blocked)
+                continue
         tr = _transition.quasistatic(
             batch.arm, batch.q0, batch.q[i], batch.force[i], constraints=batch.cons
         )
@@ -1148,6 +1162,48 @@ def _stage_transition(batch: _Batch) -> None:
                 "transition_infeasible",
                 f"the transition ends {float(batch.sim_error[i])!r} b from the target",
             )
+
+
+def _motion_blocker(
+    arm: Manipulator, qa: np.ndarray, qb: np.ndarray, force: np.ndarray, cons
+) -> str:
+    """Why the straight joint-space motion ``qa -> qb`` is not collision-free, ``""`` if it is.
+
+    Obstacles and self-collision only (:func:`obstacle_paths.check_motion` by conservative
+    advancement, ``check_step`` the one of the planned paths: missed penetration at most half
+    the clearance); the message names the obstacle function smallest at the checked sub-steps.
+    """
+    from dataclasses import replace
+
+    from .obstacle_paths import _default_step, _sub_points, check_motion, missed_penetration
+
+    step = _default_step(arm, cons.clearance)
+    geometric = replace(cons, physical=False)
+    qa = np.asarray(qa, dtype=float)
+    qb = np.asarray(qb, dtype=float)
+    if check_motion(arm, qa[None], qb[None], [force], geometric, step)[0]:
+        return ""
+    P, _, _ = _sub_points(qa[None], qb[None], step)
+    P = np.concatenate([qa[None], P, qb[None]])
+    g, _ = _constraints.constraint_values(arm, P, force, geometric)
+    lay = _constraints.layout(arm, geometric)
+    start = 11 * arm.n + 2  # the obstacle functions and self_collision come last
+    k = start + int(np.argmin(np.min(g[:, start:], axis=0)))
+    # the first checked point where it fails (the functions are strict: > 0), and its worst
+    bad = np.flatnonzero(~(g[:, k] > 0.0))
+    if not bad.size:  # conservative advancement's own points only (they differ from these)
+        return (
+            f"the straight joint-space motion from {qa.tolist()!r} to {qb.tolist()!r} comes "
+            f"to {lay.names[k]}'s bound between the checked points (smallest value "
+            f"{float(np.min(g[:, k]))!r} b at sub-steps of {step:.3g} rad)"
+        )
+    first = int(bad[0])
+    return (
+        f"the straight joint-space motion from {qa.tolist()!r} to {qb.tolist()!r} violates "
+        f"{lay.names[k]} from {first / (len(P) - 1):.6g} of the way on (smallest value "
+        f"{float(np.min(g[:, k]))!r} b; checked every {step:.3g} rad, missed penetration at "
+        f"most {missed_penetration(arm, step):.3g} b)"
+    )
 
 
 def _transition_fields(batch: _Batch) -> dict:
@@ -1502,7 +1558,13 @@ class PathResult:
         return self.n_failed == 0
 
 
+def _check_progress(progress) -> None:
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise invalid(f"progress must be None, True or a callable (i, n), got {progress!r}")
+
+
 def _progress_callback(progress, total):
+    _check_progress(progress)
     if progress is None or progress is False:
         return None, None
     if callable(progress):
@@ -1514,7 +1576,7 @@ def _progress_callback(progress, total):
             return None, None
         bar = tqdm(total=total, unit="waypoint")
         return (lambda i, n: bar.update(1)), bar
-    raise invalid(f"progress must be None, True or a callable (i, n), got {progress!r}")
+    raise AssertionError("unreachable: progress checked")
 
 
 def solve_path(
@@ -1580,7 +1642,8 @@ def solve_path(
         feasible optimum from the previous one; with obstacles each waypoint's configuration
         is collision-free; the motion between them is checked with ``plan=True``).
     plan : bool
-        With obstacles (n = 3): the whole path planned first
+        With obstacles (n >= 3; n >= 4 over sampled layers, see obstacle_paths): the whole
+        path planned first
         (:func:`obstacle_paths.plan_path`: the least-cost sequence of feasible configurations
         whose straight joint-space motions between consecutive waypoints are collision-free and
         keep the constraints, by dynamic programming over the sampled free solution sets), then
@@ -1617,7 +1680,7 @@ def solve_path(
     if t.ndim != 2:
         raise invalid(f"targets must have shape (N, 2), got shape {t.shape}")
     check_magnitude("targets", t, arm.length_scale, "b", allow_zero=True, norm_axis=-1)
-    N, n = t.shape[0], arm.n
+    N = t.shape[0]
     F = _check_force(arm, force, (N,))
     q_prev = _check_q0(arm, q0)
     if on_waypoint is not None and not callable(on_waypoint):
@@ -1643,21 +1706,59 @@ def solve_path(
             raise invalid("plan=True needs obstacles (obstacles= or base_wall=True)")
         if objective not in ("sum-abs", "max-abs", "min-norm"):
             raise invalid(f"plan=True needs an exact objective, got {objective!r}")
-    if mujoco is not False:
-        from . import mujoco as _mujoco  # optional engine; imported only when asked for
-
-        mj_options = _mujoco.path_options(arm, mujoco) or {}
-    quasi = transition == "quasistatic"
-    cb, bar = _progress_callback(progress, N)
-
+    mj_options = _mujoco_options(arm, mujoco)
+    _check_progress(progress)  # before the plan and the first waypoint
     planned = None
     if plan:
         from .obstacle_paths import plan_path
 
         assert cons is not None
         planned = plan_path(arm, t, F, q_prev, objective, cons)
+    return _path_through(
+        arm, t, F, q_prev, objective, simulate, progress, on_waypoint, transition,
+        transition_threshold, options, planned, mj_options,
+    )  # fmt: skip
+
+
+def _mujoco_options(arm: Manipulator, mujoco) -> dict | None:
+    """``solve_path``'s ``mujoco=`` option checked: None for False, else the move options."""
+    if mujoco is False:
+        return None
+    from . import mujoco as _mujoco  # optional engine; imported only when asked for
+
+    return _mujoco.path_options(arm, mujoco) or {}
+
+
+def _path_through(
+    arm: Manipulator,
+    t: np.ndarray,
+    F: np.ndarray,
+    q_prev: np.ndarray,
+    objective: str,
+    simulate: bool,
+    progress,
+    on_waypoint,
+    transition: str,
+    transition_threshold: float,
+    options: dict,
+    planned,
+    mj_options: dict | None,
+) -> PathResult:
+    """The waypoint loop of :func:`solve_path` / :func:`solve_plan` on checked inputs.
+
+    ``planned`` (or None): the configurations chosen before the loop, with per-waypoint
+    ``q`` (N, n), ``status`` and ``messages`` and the plan's ``cost``, ``min_distance``,
+    ``missed`` and ``resolution`` (:class:`obstacle_paths.ObstaclePath` and
+    :class:`_PlannedWaypoints` have them); each goes through the later stages (control law,
+    checks, simulation) from the previous solved configuration.
+    """
+    N, n = t.shape[0], arm.n
+    feasible = bool(options.get("feasible", False))
+    quasi = transition == "quasistatic"
+    cb, bar = _progress_callback(progress, N)
     rows = []
     starts = np.empty((N, n))
+    plan_prev = q_prev  # where the plan's motion into the next waypoint starts
     try:
         for k in range(N):
             starts[k] = q_prev
@@ -1665,10 +1766,26 @@ def solve_path(
                 sol = solve(arm, t[k], F[k], q_prev, objective, simulate, **options)
             else:
                 # the planned configuration through the later stages
+                status_k = _PLAN_STATUS.get(planned.status[k], planned.status[k])
+                message_k = planned.messages[k]
+                if status_k == OK and not np.array_equal(q_prev, plan_prev):
+                    # an earlier planned waypoint failed in the pipeline: this motion starts
+                    # from the last solved configuration, not where the plan checked it from
+                    cons = _check_constraints(arm, objective, **options)
+                    assert cons is not None
+                    blocked = _motion_blocker(arm, q_prev, planned.q[k], F[k], cons)
+                    if blocked:
+                        status_k, message_k = (
+                            "collision",
+                            "the plan's motion into this waypoint started from a waypoint that "
+                            f"failed; from the last solved configuration, {blocked}",
+                        )
+                if planned.status[k] == OK:
+                    plan_prev = planned.q[k]
                 given = {
                     "q_given": planned.q[k],
-                    "given_status": _PLAN_STATUS.get(planned.status[k], planned.status[k]),
-                    "given_message": planned.messages[k],
+                    "given_status": status_k,
+                    "given_message": message_k,
                     "hints": False,
                 }
                 sol = _solve(
@@ -1782,9 +1899,11 @@ def solve_path(
         summary=summary,
         **trans,
     )
-    if mujoco is False:
+    if mj_options is None:
         return result
     from dataclasses import replace
+
+    from . import mujoco as _mujoco
 
     # MuJoCo along the solved path: a waypoint whose dynamic settle misses becomes
     # simulation_mismatch (with the reason); the counts and the summary follow
@@ -1832,6 +1951,132 @@ def solve_path(
         mujoco_settle_time=mtime,
         mujoco_wall_time=wall,
     )
+
+
+@dataclass(frozen=True)
+class _PlannedWaypoints:
+    """A motion plan (:func:`motion_plan.plan_motion`) as :func:`_path_through` reads it: one
+    waypoint per planned configuration, or the target alone with the plan's failure."""
+
+    q: np.ndarray
+    status: tuple[str, ...]
+    messages: tuple[str, ...]
+    cost: float
+    min_distance: float
+    missed: float
+    resolution: str
+
+
+def solve_plan(
+    arm: Manipulator,
+    target,
+    force=(0.0, 0.0),
+    q0=None,
+    objective: str = "min-norm",
+    simulate: bool = True,
+    progress: Callable[[int, int], None] | bool | None = None,
+    on_waypoint: Callable[[int, SolveResult], None] | None = None,
+    *,
+    planner: str = "lattice",
+    rest_length_bounds=None,
+    min_stiffness: float | None = None,
+    min_load_margin: float | None = None,
+    joint_ranges=None,
+    obstacles=None,
+    clearance: float | None = None,
+    base_wall: bool = False,
+    mujoco: bool | dict = False,
+) -> PathResult:
+    """Plan a collision-free, feasible motion from ``q0`` to a configuration reaching
+    ``target`` (no end-point path given), then solve it as a path.
+
+    :func:`motion_plan.plan_motion` chooses the configurations (``planner``: ``"lattice"``,
+    a graph search in joint space, or ``"cells"``, the follow-up paper's dynamic programming
+    over end-point cells, a baseline); every planned configuration is a waypoint (its
+    end-point the target of the row), at most :data:`transition.PATH_THRESHOLD` from the
+    previous one, and goes through the control law, the checks and the simulator released
+    from the previous one, as :func:`solve_path` with ``plan=True`` does. The last waypoint
+    reaches ``target``.
+
+    Parameters
+    ----------
+    arm : Manipulator
+    target : array_like, shape (2,)
+        The end-point to reach (b).
+    force : array_like, shape (2,)
+        End-point load during the whole motion (k b).
+    q0 : array_like, shape (n,), optional
+        Start configuration (rad); default the straight pose.
+    objective : {"min-norm", "sum-abs", "max-abs"}
+        The norm of the joint motion the planner minimises (path length: the 2-, 1- or
+        max-norm of the steps).
+    simulate, progress, on_waypoint, mujoco
+        As in :func:`solve_path` (``progress`` counts the solved waypoints after planning).
+    planner : {"lattice", "cells"}
+    rest_length_bounds, min_stiffness, min_load_margin, joint_ranges, obstacles, clearance, \
+    base_wall
+        The constraints every configuration of the motion keeps (as in :func:`solve`).
+
+    Returns
+    -------
+    PathResult
+        One row per planned configuration (``planned`` True, ``plan_*`` fields: the plan's
+        path length, clearance along the swept motion and missed penetration); when no motion
+        is found, one row for ``target`` with the plan's status (``unreachable``,
+        ``collision``, ``infeasible``) and its reason.
+
+    Raises
+    ------
+    DualTriangleError
+        ``invalid_parameters`` for bad input, as :func:`solve_path`, or an unknown planner.
+    """
+    from .motion_plan import plan_motion
+
+    _check_arm(arm)
+    _check_objective(objective)
+    if objective not in ("sum-abs", "max-abs", "min-norm"):
+        raise invalid(f"a plan needs an exact objective, got {objective!r}")
+    target = _check_targets(arm, target)
+    if target.shape != (2,):
+        raise invalid(f"target must have shape (2,), got shape {target.shape}")
+    F = _check_force(arm, force, ())
+    q_prev = _check_q0(arm, q0)
+    if on_waypoint is not None and not callable(on_waypoint):
+        raise invalid(f"on_waypoint must be None or a callable (k, sol), got {on_waypoint!r}")
+    check_bool("simulate", simulate)
+    _check_progress(progress)
+    options = {
+        "feasible": True,
+        "rest_length_bounds": rest_length_bounds,
+        "min_stiffness": min_stiffness,
+        "min_load_margin": min_load_margin,
+        "joint_ranges": joint_ranges,
+        "obstacles": obstacles,
+        "clearance": clearance,
+        "base_wall": base_wall,
+    }
+    cons = _check_constraints(arm, objective, **options)
+    assert cons is not None  # feasible=True: always built
+    mj_options = _mujoco_options(arm, mujoco)
+    plan = plan_motion(arm, target, F, q_prev, objective, cons, planner=planner)
+    if plan.success:
+        N = len(plan.q)
+        t = np.array(plan.targets, dtype=float)
+        t[-1] = target  # the end-point asked for (the plan's reaches it to 1e-12 b)
+        waypoints = _PlannedWaypoints(
+            np.asarray(plan.q, dtype=float), ("ok",) * N, ("",) * N,
+            float(plan.cost), float(plan.min_distance), float(plan.missed), plan.resolution,
+        )  # fmt: skip
+    else:
+        t = target[None]
+        waypoints = _PlannedWaypoints(
+            np.full((1, arm.n), np.nan), (plan.status,), (plan.message,),
+            math.nan, math.nan, float(plan.missed), plan.resolution,
+        )  # fmt: skip
+    return _path_through(
+        arm, t, np.broadcast_to(F, t.shape).copy(), q_prev, objective, simulate, progress,
+        on_waypoint, "direct", _transition.PATH_THRESHOLD, options, waypoints, mj_options,
+    )  # fmt: skip
 
 
 # a planned path's waypoint statuses that are not pipeline codes: no collision-free motion

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
 __all__ = [
+    "OBSTACLE_COLOR",
     "SEGMENT_COLORS",
     "DeflectionArtists",
     "ManipulatorArtists",
@@ -42,6 +43,7 @@ __all__ = [
     "draw_force_deflection",
     "draw_ground",
     "draw_manipulator",
+    "draw_obstacles",
     "segment_color",
     "zigzag",
 ]
@@ -637,3 +639,61 @@ def draw_compliance_ellipses(
         (ln,) = ax.plot(xy[0], xy[1], color=color, lw=1.0, label=None if lines else label)
         lines.append(ln)
     return tuple(lines)
+
+
+#: Colour of the obstacles in every figure and animation.
+OBSTACLE_COLOR = "#a50f15"
+
+
+def draw_obstacles(ax, obstacles, *, color: str = OBSTACLE_COLOR, alpha: float = 0.8) -> list:
+    """Draw obstacles (:mod:`dualtriangle.obstacles`) on ``ax``.
+
+    Circles and convex polygons as filled patches; a half-plane ``normal . x < offset`` as the
+    part of it inside the axes' current limits (set the limits first), hatched.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    obstacles : sequence of obstacles.Circle, obstacles.Polygon, obstacles.HalfPlane
+    color : str
+    alpha : float
+
+    Returns
+    -------
+    list of matplotlib.patches.Patch
+        The patches added, in the order of ``obstacles``.
+    """
+    from matplotlib import patches
+
+    from .obstacles import Circle, HalfPlane
+    from .obstacles import Polygon as ConvexPolygon
+
+    _check_ax(ax)
+    out = []
+    p: patches.Patch
+    for o in obstacles:
+        if isinstance(o, Circle):
+            p = patches.Circle(tuple(o.center), o.radius, color=color, alpha=alpha, zorder=5)
+        elif isinstance(o, ConvexPolygon):
+            p = Polygon(o.vertices, closed=True, color=color, alpha=alpha, zorder=5)
+        elif isinstance(o, HalfPlane):
+            # clip the half-plane to the axes' box: the box corners inside it plus the points
+            # where its boundary line crosses the box's edges, in angular order
+            (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+            box = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+            pts = [c for c in box if float(o.normal @ c) <= o.offset]
+            for a, b in zip(box, np.roll(box, -1, axis=0), strict=True):
+                fa, fb = float(o.normal @ a) - o.offset, float(o.normal @ b) - o.offset
+                if fa * fb < 0.0:
+                    pts.append(a + fa / (fa - fb) * (b - a))
+            if len(pts) < 3:
+                continue
+            P = np.array(pts)
+            mid = P.mean(axis=0)
+            P = P[np.argsort(np.arctan2(P[:, 1] - mid[1], P[:, 0] - mid[0]))]
+            p = Polygon(P, closed=True, facecolor=color, alpha=0.25 * alpha, hatch="//", zorder=1)
+        else:
+            raise invalid(f"obstacles: not an obstacle (Circle, Polygon, HalfPlane): {o!r}")
+        ax.add_patch(p)
+        out.append(p)
+    return out
