@@ -77,6 +77,7 @@ PATH_POINTS = 20
 #: (:mod:`dualtriangle.motion_plan`; kept here so that --help costs no import).
 PLAN_OBJECTIVES = ("min-norm", "sum-abs", "max-abs")
 PLANNERS = ("lattice", "cells")
+_PLAN_NORMS = {"min-norm": "2-norm", "sum-abs": "1-norm", "max-abs": "largest joint"}
 #: Paths with at least this many waypoints report progress on stderr every ~10 % (not on a
 #: terminal; a terminal gets a progress bar for every path).
 PROGRESS_MIN_POINTS = 50
@@ -1954,7 +1955,8 @@ def _cmd_plan(args) -> _Report:
         f"plan ({args.planner}): {s['points']} waypoints, {s['solved']} solved"
         + (f", failed {s['failed']}" if s["failed"] else "")
         + (
-            f"; path length {_fmt(plan['cost'], 4)} ({objective} norm, rad), clearance along "
+            f"; path length {_fmt(plan['cost'], 4)} rad ({_PLAN_NORMS[objective]} of the joint "
+            f"steps), clearance along "
             f"the swept motion {_fmt(plan['min_distance'], 3)} b (missed penetration at most "
             f"{_fmt(plan['missed_penetration'], 2)} b)"
             if plan and math.isfinite(plan["cost"])
