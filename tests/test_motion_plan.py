@@ -20,7 +20,6 @@ from dualtriangle import constraints as C
 from dualtriangle import kinematics, motion_plan, presets
 from dualtriangle import obstacles as ob
 from dualtriangle.errors import DualTriangleError
-from dualtriangle.manipulator import Manipulator
 
 ARM = presets.paper_arm()
 Q0 = np.array(presets.Q0)
@@ -65,30 +64,30 @@ def dense(q0, Q):
     return np.concatenate(pts)
 
 
-def dense_min(q0, Q, obstacles):
+def dense_min(q0, Q, obstacles, arm=ARM):
     P = dense(q0, Q)
-    d = ob.obstacle_distances(ARM, P, obstacles).min() if obstacles else math.inf
-    return float(d), float(ob.self_distance(ARM, P).min())
+    d = ob.obstacle_distances(arm, P, obstacles).min() if obstacles else math.inf
+    return float(d), float(ob.self_distance(arm, P).min())
 
 
-def assert_valid(plan, c, q0=Q0, target=TARGET):
+def assert_valid(plan, c, q0=Q0, target=TARGET, arm=ARM):
     """The plan's promises, checked independently."""
     assert plan.success and plan.status == "ok" and plan.message == ""
     Q = plan.q
-    assert Q.ndim == 2 and Q.shape[0] >= 1 and Q.shape[1] == 3
+    assert Q.ndim == 2 and Q.shape[0] >= 1 and Q.shape[1] == arm.n
     steps = np.diff(np.vstack([q0, Q]), axis=0)
     assert np.max(np.abs(steps)) <= plan.max_step + 1e-12
-    assert np.hypot(*(kinematics.endpoint(ARM, Q[-1]) - target)) <= 1e-12
-    np.testing.assert_allclose(plan.targets, kinematics.endpoint(ARM, Q), atol=1e-14)
+    assert np.hypot(*(kinematics.endpoint(arm, Q[-1]) - target)) <= 1e-12
+    np.testing.assert_allclose(plan.targets, kinematics.endpoint(arm, Q), atol=1e-14)
     # the path length recomputed from the configurations (collinear densification)
     assert plan.cost == pytest.approx(float(norm(plan.objective, steps).sum()), rel=1e-9)
     P = dense(q0, Q)
     if c.obstacles:
-        assert ob.obstacle_distances(ARM, P, c.obstacles).min() > c.clearance / 2
-        assert ob.self_distance(ARM, P).min() > 0.0
+        assert ob.obstacle_distances(arm, P, c.obstacles).min() > c.clearance / 2
+        assert ob.self_distance(arm, P).min() > 0.0
     phys = replace(c, obstacles=(), clearance=0.0)
-    g, _ = C.constraint_values(ARM, P, F, phys)
-    assert C.feasible_mask(g, C.layout(ARM, phys)).all()
+    g, _ = C.constraint_values(arm, P, F, phys)
+    assert C.feasible_mask(g, C.layout(arm, phys)).all()
 
 
 def scene(obstacles, physical=True, clearance=CLEARANCE):
@@ -285,6 +284,10 @@ def test_baseline_no_obstacles_ok():
         ({"cells": 1.5}, "cells"),
         ({"substeps": 0}, "substeps"),
         ({"progress": 3}, "progress"),
+        ({"nodes": 1}, "nodes"),
+        ({"neighbours": 0}, "neighbours"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 1.5}, "seed"),
         ({"constraints": "none"}, "constraints"),
     ],
 )
@@ -294,8 +297,88 @@ def test_bad_inputs_name_the_argument(kwargs, name):
         motion_plan.plan_motion(ARM, **args)
 
 
-def test_n4_not_yet_and_bad_arm():
-    with pytest.raises(DualTriangleError, match="not yet"):
-        motion_plan.plan_motion(Manipulator.symmetric(4), TARGET, F, np.zeros(4))
+def test_bad_arm_and_cells_n4_not_yet():
     with pytest.raises(DualTriangleError, match="arm"):
         motion_plan.plan_motion("arm", TARGET, F, Q0)
+    with pytest.raises(DualTriangleError, match="not yet"):
+        motion_plan.plan_motion(ARM4, TARGET4, F, Q04, planner="cells")
+
+
+# ---------------------------------------------------------------------------------------------
+# n >= 4: the probabilistic roadmap (the same checks, independently of the planner)
+
+ARM4 = presets.paper_arm(4)
+Q04 = np.array([0.5, -0.3, -0.4, -0.3])
+TARGET4 = np.array([5.0, -2.5])
+#: tests/test_obstacle_paths.py's n = 4 scene: the direct move to the feasible optimum cuts the
+#: first circle.
+SCENE4 = (ob.Circle([6.5, -2.25], 0.25), ob.Circle([7.75, -0.25], 0.25))
+PRM_PHRASE = (
+    "probabilistic roadmap of 2000 random configurations (seed 0), 10 nearest neighbours: "
+    "optimal on that graph, not globally; probabilistically complete only"
+)
+
+
+def resolve4(c):
+    from dualtriangle import feasible
+
+    out = feasible.resolve(ARM4, TARGET4, F, Q04, "min-norm", c)
+    assert out.found
+    return out.q
+
+
+@pytest.fixture(scope="module")
+def scene4_plan():
+    c = C.Constraints.make(ARM4, obstacles=SCENE4, clearance=CLEARANCE)
+    return c, motion_plan.plan_motion(ARM4, TARGET4, F, Q04, constraints=c)
+
+
+def test_n4_direct_move_cuts_an_obstacle_the_roadmap_plan_does_not(scene4_plan):
+    c, plan = scene4_plan
+    # the direct move to the feasible optimum, interpolated densely: it hits the first circle
+    d, _ = dense_min(Q04, [resolve4(c)], SCENE4, arm=ARM4)
+    assert d < 0.0
+    # the roadmap's plan: collision-free (dense 1e-3 rad: > clearance / 2, self distance > 0),
+    # feasible at the dense points, on the target to 1e-12 b, steps <= max_step, cost recomputed
+    assert_valid(plan, c, q0=Q04, target=TARGET4, arm=ARM4)
+    assert len(plan.q) > 1 and plan.planner == "lattice"
+    assert plan.nodes > 2 and plan.expanded > 0
+    assert PRM_PHRASE in plan.resolution
+    # every waypoint feasible with every constraint (obstacles with the clearance included)
+    g, _ = C.constraint_values(ARM4, plan.q, F, c)
+    assert C.feasible_mask(g, C.layout(ARM4, c)).all()
+    # a path is at least as long as its total displacement (triangle inequality)
+    assert plan.cost >= float(np.linalg.norm(plan.q[-1] - Q04)) - 1e-12
+
+
+def test_n4_same_seed_same_plan_bit_for_bit(scene4_plan):
+    c, plan = scene4_plan
+    again = motion_plan.plan_motion(ARM4, TARGET4, F, Q04, constraints=c, seed=0)
+    np.testing.assert_array_equal(again.q, plan.q)
+    assert again.cost == plan.cost and again.resolution == plan.resolution
+    assert again.nodes == plan.nodes and again.expanded == plan.expanded
+
+
+def test_n4_other_seed_and_smaller_roadmap_also_valid():
+    c = C.Constraints.make(ARM4, obstacles=SCENE4, clearance=CLEARANCE)
+    plan = motion_plan.plan_motion(
+        ARM4, TARGET4, F, Q04, "sum-abs", c, seed=7, nodes=1000, neighbours=8, max_step=0.05
+    )
+    assert_valid(plan, c, q0=Q04, target=TARGET4, arm=ARM4)
+    assert "roadmap of 1000 random configurations (seed 7), 8 nearest neighbours" in (
+        plan.resolution
+    )
+
+
+def test_n4_no_obstacles_is_the_direct_move():
+    c = C.Constraints.make(ARM4)
+    qs = resolve4(c)
+    plan = motion_plan.plan_motion(ARM4, TARGET4, F, Q04, constraints=c)
+    assert_valid(plan, c, q0=Q04, target=TARGET4, arm=ARM4)
+    np.testing.assert_array_equal(plan.q[-1], qs)
+    # a straight line: every configuration on the segment q0 -> q*
+    d = qs - Q04
+    t = (plan.q - Q04) @ d / (d @ d)
+    np.testing.assert_allclose(plan.q, Q04 + t[:, None] * d, atol=1e-12)
+    assert plan.cost == pytest.approx(float(np.linalg.norm(d)), rel=1e-12)
+    assert plan.nodes == 2 and "direct straight motion" in plan.resolution

@@ -63,7 +63,30 @@ motion, named with the step) or ``infeasible`` (another constraint), ``success``
 empty, and the rejected motion kept in :attr:`MotionPlan.rejected` with its true
 ``min_distance``.
 
-n >= 4 is not yet supported by either planner (DualTriangleError ``invalid_parameters``).
+Planner ``"lattice"`` for n >= 4 (a lattice is impossible in n dimensions): a **probabilistic
+roadmap** with the same machinery.
+
+1. **Direct move** to :func:`feasible.resolve`'s feasible optimum (for n >= 4 the general
+   solver's best of several starts: the shortest motion to the feasible solution set when that
+   optimum is the global one), when the straight motion passes the check.
+2. **Roadmap.** ``nodes`` configurations drawn uniformly in the joint box
+   (``numpy.random.default_rng(seed)``), kept where :func:`constraints.feasible_mask` holds.
+3. **Goals**: q*, ``samples`` configurations with random free angles q_1 .. q_{n-2} in the
+   joint box and the last two joints in closed form (eq. 7, both elbows;
+   :func:`obstacle_paths._random_nodes`), and the ``samples`` roadmap nodes whose end-points are
+   nearest the target projected onto it (:func:`obstacle_paths._project`); kept where they
+   reach the target to 1e-12 b and are feasible.
+4. **Edges**: every roadmap node to its ``neighbours`` nearest roadmap nodes in the largest
+   joint (:class:`scipy.spatial.cKDTree`, max-norm), q0 and every goal to their ``neighbours``
+   nearest roadmap nodes; certified by the lattice's Lipschitz margin rule or traced
+   (``obstacle_paths._trace``) and dropped when they fail.
+5. Then the lattice's lazily validated Dijkstra, shortcut, final re-check and densify (the
+   same functions). The result is optimal on that graph, not globally, and the planner is
+   probabilistically complete only: a ``motion_blocked`` answer means no path was found on
+   this roadmap (another seed or more ``nodes`` may find one), not that none exists. The same
+   arguments and seed give the same plan bit for bit.
+
+Planner ``"cells"`` is n = 3 only (n >= 4: DualTriangleError ``invalid_parameters``, not yet).
 """
 
 from __future__ import annotations
@@ -77,6 +100,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 
 from . import _stages, feasible, kinematics, messages, redundancy
 from . import constraints as C
@@ -91,6 +115,8 @@ __all__ = [
     "CELLS",
     "LATTICE_H",
     "PLANNERS",
+    "PRM_NEIGHBOURS",
+    "PRM_NODES",
     "SAMPLES",
     "SUBSTEPS",
     "MotionPlan",
@@ -109,6 +135,10 @@ CELLS = 20
 #: Default linearised sub-steps per cell edge of the baseline (cells about 0.4 b wide: steps of
 #: about 0.1 b, where the paper's method reaches the paper's scene; 1 step per cell does not).
 SUBSTEPS = 5
+#: Default random configurations of the n >= 4 roadmap.
+PRM_NODES = 2000
+#: Default nearest neighbours (largest joint) per roadmap node, q0 and goal.
+PRM_NEIGHBOURS = 10
 #: Goals and q0 are joined to the lattice nodes within this many spacings (largest joint).
 _CONNECT = 1.5
 #: Lazy-validation rounds before the search gives up (each removes at least one edge).
@@ -152,7 +182,8 @@ class MotionPlan:
     resolution : str
         The discretisation and the check resolution, in words.
     nodes : int
-        Graph nodes (lattice: feasible grid nodes + goals + q0; cells: cells).
+        Graph nodes (lattice: feasible grid nodes + goals + q0; roadmap (n >= 4): feasible
+        random configurations + goals + q0; 2 for the direct move; cells: cells).
     expanded : int
         Lattice: straight motions checked; cells: cells expanded.
     q0 : ndarray, shape (n,)
@@ -294,6 +325,9 @@ def plan_motion(
     samples: int = SAMPLES,
     cells: int = CELLS,
     substeps: int = SUBSTEPS,
+    nodes: int = PRM_NODES,
+    neighbours: int = PRM_NEIGHBOURS,
+    seed: int = 0,
     progress=None,
 ) -> MotionPlan:
     """A collision-free, feasible motion from q0 to a configuration reaching ``target``.
@@ -301,7 +335,7 @@ def plan_motion(
     Parameters
     ----------
     arm : Manipulator
-        Three segments (n >= 4: DualTriangleError, not yet).
+        n >= 3 segments (n >= 4: the probabilistic roadmap; planner ``"cells"``: n = 3 only).
     target : array_like, shape (2,)
         End-point target (b).
     force : array_like, shape (2,)
@@ -314,7 +348,8 @@ def plan_motion(
     constraints : constraints.Constraints, optional
         Obstacles, clearance and the other constraints (default ``Constraints.make(arm)``).
     planner : {"lattice", "cells"}
-        Ours (joint-space lattice) or the follow-up paper's end-point cells (baseline).
+        Ours (joint-space lattice for n = 3, probabilistic roadmap for n >= 4) or the
+        follow-up paper's end-point cells (baseline, n = 3).
     max_step : float
         Largest joint motion between consecutive configurations (rad, > 0).
     check_step : float, optional
@@ -323,11 +358,19 @@ def plan_motion(
     h : float
         Lattice spacing (rad, largest per joint; lattice only).
     samples : int
-        Solution-set samples per (piece, branch) in the goal set (>= 2; lattice only).
+        Solution-set samples per (piece, branch) in the goal set (>= 2; lattice only; n >= 4:
+        random closed-form goals, and as many projected roadmap nodes).
     cells : int
         End-point cells per side (>= 2; cells only).
     substeps : int
         Linearised sub-steps per cell edge (>= 1; cells only; default :data:`SUBSTEPS`).
+    nodes : int
+        Random configurations of the roadmap (>= 2; n >= 4 only; default :data:`PRM_NODES`).
+    neighbours : int
+        Nearest neighbours per roadmap node, q0 and goal (>= 1; n >= 4 only; default
+        :data:`PRM_NEIGHBOURS`).
+    seed : int
+        Seed of ``numpy.random.default_rng`` for the roadmap and its goals (>= 0; n >= 4 only).
     progress : callable, optional
         Called as ``progress(stage, done, total)`` (stage a str) while planning.
 
@@ -345,8 +388,11 @@ def plan_motion(
         raise invalid(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
     if planner not in PLANNERS:
         raise invalid(f"planner must be one of {list(PLANNERS)}, got {planner!r}")
-    if arm.n != 3:
-        raise invalid(f"plan_motion: arms of {arm.n} segments are not yet supported (n = 3 only)")
+    if planner == "cells" and arm.n != 3:
+        raise invalid(
+            f"planner 'cells': arms of {arm.n} segments are not yet supported (n = 3 only; "
+            "planner 'lattice' plans n >= 4 on a probabilistic roadmap)"
+        )
     T = as_finite_array("target", target)
     if T.shape != (2,):
         raise invalid(f"target must have shape (2,), got shape {T.shape}")
@@ -366,7 +412,10 @@ def plan_motion(
         else _positive("check_step", check_step)
     )
     hh = _positive("h", h)
-    for name, v, lo in (("samples", samples, 2), ("cells", cells, 2), ("substeps", substeps, 1)):
+    for name, v, lo in (
+        ("samples", samples, 2), ("cells", cells, 2), ("substeps", substeps, 1),
+        ("nodes", nodes, 2), ("neighbours", neighbours, 1), ("seed", seed, 0),
+    ):  # fmt: skip
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
             raise invalid(f"{name} must be an integer >= {lo}, got {v!r}")
     if progress is not None and not callable(progress):
@@ -401,7 +450,8 @@ def plan_motion(
     # the target: reachable inside the joint limits (redundancy.ik, no other constraint),
     # then a feasible configuration reaching it (exact)
     reach = redundancy.ik(arm, T, q0, objective)
-    Qg, has = op._nodes(arm, T, F, c, lay, samples)
+    # n = 3: the solution set's samples (the goal set); n >= 4: the roadmap draws its own
+    Qg, has = op._nodes(arm, T, F, c, lay, samples) if n == 3 else (None, True)
     if not (reach.success and has):
         return finish(
             "unreachable",
@@ -415,6 +465,9 @@ def plan_motion(
     if planner == "cells":
         return _plan_cells(arm, T, F, q0, objective, c, lay, step, missed, ms, cells, substeps,
                            progress, finish)  # fmt: skip
+    if n != 3:
+        return _plan_prm(arm, T, F, q0, objective, c, lay, step, missed, ms, samples, out.q,
+                         nodes, neighbours, seed, progress, finish)  # fmt: skip
     return _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, hh, samples, Qg,
                          out.q, progress, finish)  # fmt: skip
 
@@ -430,26 +483,104 @@ def _positive(name, v) -> float:
 # the lattice planner
 
 
+class _Checker:
+    """:func:`obstacle_paths.check_motion` under the plan's load, counting the motions checked."""
+
+    def __init__(self, arm, F, c, step):
+        self.arm, self.forces, self.c, self.step = arm, [F], c, step
+        self.count = 0
+
+    def __call__(self, QA, QB) -> np.ndarray:
+        self.count += len(QA)
+        return op.check_motion(self.arm, QA, QB, self.forces, self.c, self.step)
+
+
+def _direct(arm, q0, qstar, c, step, check, finish, detail):
+    """Step 1: the straight motion q0 -> q* when it passes the check (else None)."""
+    if not bool(check(q0[None], qstar[None])[0]):
+        return None
+    Q = np.vstack([q0, qstar])
+    return finish("ok", "", detail, Q=Q, nodes=2, expanded=check.count,
+                  min_distance=_swept(arm, Q, c, step))  # fmt: skip
+
+
+def _lazy_dijkstra(allq, u, v, w, valid, i_q0, i_goal, check, progress):
+    """Step 4: Dijkstra from ``i_q0`` to the cheapest of ``i_goal`` over the undirected edges
+    (u, v) of weight w; the edges of the path found that are not ``valid`` yet are checked
+    (:class:`_Checker`), failing ones removed, and the search repeated.
+
+    Returns (path (P, n) or None, dist (M,) from the last search, exhausted: the round limit
+    was hit while a path still existed)."""
+    M = len(allq)
+    keys = np.minimum(u, v) * M + np.maximum(u, v)
+    order = np.argsort(keys)
+    keys_sorted = keys[order]
+    live = np.ones(len(u), dtype=bool)
+    path = None
+    dist = np.full(M, np.inf)
+    best = i_goal[0] if len(i_goal) else i_q0
+    rnd = 0
+    for rnd in range(_MAX_ROUNDS):
+        A = coo_matrix((w[live], (u[live], v[live])), shape=(M, M)).tocsr()
+        dist, pred = dijkstra(A, directed=False, indices=i_q0, return_predecessors=True)
+        best = i_goal[np.argmin(dist[i_goal])]
+        if not np.isfinite(dist[best]):
+            break
+        nodes_path = [int(best)]
+        while nodes_path[-1] != i_q0:
+            nodes_path.append(int(pred[nodes_path[-1]]))
+        nodes_path.reverse()
+        a = np.array(nodes_path[:-1])
+        b = np.array(nodes_path[1:])
+        e = order[np.searchsorted(keys_sorted, np.minimum(a, b) * M + np.maximum(a, b))]
+        todo = e[~valid[e]]
+        if progress is not None:
+            progress("search round", rnd + 1, _MAX_ROUNDS)
+        if not len(todo):
+            path = allq[nodes_path]
+            break
+        good = check(allq[u[todo]], allq[v[todo]])
+        valid[todo[good]] = True
+        live[todo[~good]] = False
+    exhausted = path is None and rnd == _MAX_ROUNDS - 1 and bool(np.isfinite(dist[best]))
+    return path, dist, exhausted
+
+
+def _shortcut(path, check) -> np.ndarray:
+    """Steps 5 and the final re-check: from each configuration of the path the farthest later
+    one reachable by a checked straight motion; every edge of the result checked again."""
+    kept = [path[0]]
+    i = 0
+    while i < len(path) - 1:
+        cand = np.arange(len(path) - 1, i + 1, -1)  # farthest first; i + 1 is known valid
+        jbest = i + 1
+        if len(cand):
+            okc = check(np.repeat(path[i][None], len(cand), 0), path[cand])
+            if okc.any():
+                jbest = int(cand[np.argmax(okc)])
+        kept.append(path[jbest])
+        i = jbest
+    Q = np.array(kept)
+    # every edge of the returned motion has passed check_motion (lazy validation, the goal
+    # connections or the shortcut); the final check is the guarantee stated, so repeat it
+    final = check(Q[:-1], Q[1:])
+    if not final.all():  # pragma: no cover - the same deterministic check passed before
+        raise RuntimeError("motion_plan: a checked edge failed its re-check")
+    return Q
+
+
 def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples, Qg, qstar,
                   progress, finish):  # fmt: skip
     n = arm.n
-    forces = [F]
-    checked = 0
-
-    def check(QA, QB):
-        nonlocal checked
-        checked += len(QA)
-        return op.check_motion(arm, QA, QB, forces, c, step)
+    check = _Checker(arm, F, c, step)
 
     # 1. the direct move to the exact feasible optimum: optimal whenever it is free
-    if bool(check(q0[None], qstar[None])[0]):
-        Q = np.vstack([q0, qstar])
-        detail = (
-            "direct straight motion to the exact feasible optimum (feasible.resolve), free: the "
-            "shortest motion to the feasible solution set in the objective's norm"
-        )
-        return finish("ok", "", detail, Q=Q, nodes=2, expanded=checked,
-                    min_distance=_swept(arm, Q, c, step))  # fmt: skip
+    plan = _direct(arm, q0, qstar, c, step, check, finish, (
+        "direct straight motion to the exact feasible optimum (feasible.resolve), free: the "
+        "shortest motion to the feasible solution set in the objective's norm"
+    ))  # fmt: skip
+    if plan is not None:
+        return plan
 
     # 2. the lattice
     lo, hi = _joint_box(arm, c)
@@ -497,7 +628,7 @@ def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples
     unc = np.flatnonzero(~cert)
     if len(unc) and c.obstacles:
         alive[unc] = op._trace(arm, Gf[u[unc]], Gf[v[unc]], c, step, float(np.sum(R)))
-        checked += len(unc)
+        check.count += len(unc)
     if progress is not None:
         progress("lattice edges", int(alive.sum()), len(u))
 
@@ -526,39 +657,13 @@ def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples
         progress("goal connections", len(eu), len(ok))
 
     # 4. lazily validated Dijkstra
-    keys = np.minimum(u, v) * M + np.maximum(u, v)
-    order = np.argsort(keys)
-    keys_sorted = keys[order]
-    live = np.ones(len(u), dtype=bool)
-    path = None
-    for rnd in range(_MAX_ROUNDS):
-        A = coo_matrix((w[live], (u[live], v[live])), shape=(M, M)).tocsr()
-        dist, pred = dijkstra(A, directed=False, indices=i_q0, return_predecessors=True)
-        best = i_goal[np.argmin(dist[i_goal])]
-        if not np.isfinite(dist[best]):
-            break
-        nodes_path = [int(best)]
-        while nodes_path[-1] != i_q0:
-            nodes_path.append(int(pred[nodes_path[-1]]))
-        nodes_path.reverse()
-        a = np.array(nodes_path[:-1])
-        b = np.array(nodes_path[1:])
-        e = order[np.searchsorted(keys_sorted, np.minimum(a, b) * M + np.maximum(a, b))]
-        todo = e[~valid[e]]
-        if progress is not None:
-            progress("search round", rnd + 1, _MAX_ROUNDS)
-        if not len(todo):
-            path = allq[nodes_path]
-            break
-        good = check(allq[u[todo]], allq[v[todo]])
-        valid[todo[good]] = True
-        live[todo[~good]] = False
-    if path is None and rnd == _MAX_ROUNDS - 1 and np.isfinite(dist[best]):
+    path, dist, exhausted = _lazy_dijkstra(allq, u, v, w, valid, i_q0, i_goal, check, progress)
+    if exhausted:
         return finish(
             "motion_blocked",
             f"the lattice search stopped after {_MAX_ROUNDS} rounds of lazy edge validation "
             "without a path whose every motion passes the check",
-            _lattice_detail(sp, K, len(goals), samples), nodes=M, expanded=checked,
+            _lattice_detail(sp, K, len(goals), samples), nodes=M, expanded=check.count,
         )  # fmt: skip
     if path is None:
         blockers = _blockers(arm, G, gv, free, lay, grid_id, dist[:m0] if M else None, K)
@@ -569,31 +674,155 @@ def _plan_lattice(arm, T, F, q0, objective, c, lay, step, missed, ms, h, samples
             f"motion from q0 to any of them was found on the lattice (h = {float(sp.max()):.3g} "
             f"rad, {len(goals)} goal configurations); in the way: {what}",
             _lattice_detail(sp, K, len(goals), samples),
-            nodes=M, expanded=checked,
+            nodes=M, expanded=check.count,
         )  # fmt: skip
 
-    # 5. shortcut: from each configuration, the farthest later one reachable straight
-    Q = [path[0]]
-    i = 0
-    while i < len(path) - 1:
-        cand = np.arange(len(path) - 1, i + 1, -1)  # farthest first; i + 1 is known valid
-        jbest = i + 1
-        if len(cand):
-            okc = check(np.repeat(path[i][None], len(cand), 0), path[cand])
-            if okc.any():
-                jbest = int(cand[np.argmax(okc)])
-        Q.append(path[jbest])
-        i = jbest
-    Q = np.array(Q)
-    # every edge of the returned motion has passed check_motion (lazy validation, the goal
-    # connections or the shortcut); the final check is the guarantee stated, so repeat it
-    final = check(Q[:-1], Q[1:])
-    if not final.all():  # pragma: no cover - the same deterministic check passed before
-        raise RuntimeError("motion_plan: a checked edge failed its re-check")
+    # 5. shortcut, final re-check
+    Q = _shortcut(path, check)
     return finish(
-        "ok", "", _lattice_detail(sp, K, len(goals), samples), Q=Q, nodes=M, expanded=checked,
-        min_distance=_swept(arm, Q, c, step),
+        "ok", "", _lattice_detail(sp, K, len(goals), samples), Q=Q, nodes=M,
+        expanded=check.count, min_distance=_swept(arm, Q, c, step),
     )  # fmt: skip
+
+
+def _plan_prm(arm, T, F, q0, objective, c, lay, step, missed, ms, samples, qstar, nodes, k,
+              seed, progress, finish):  # fmt: skip
+    """n >= 4: the lattice's machinery on a probabilistic roadmap (see the module docstring)."""
+    n = arm.n
+    b = float(arm.length_scale)
+    check = _Checker(arm, F, c, step)
+
+    # 1. the direct move to the feasible optimum (as n = 3)
+    plan = _direct(arm, q0, qstar, c, step, check, finish, (
+        "direct straight motion to the feasible optimum (feasible.resolve, the general "
+        "solver's best of several starts for n >= 4), free: the shortest motion to the "
+        "feasible solution set in the objective's norm when that optimum is the global one"
+    ))  # fmt: skip
+    if plan is not None:
+        return plan
+
+    # 2. the roadmap: random configurations in the joint box, kept where feasible
+    rng = np.random.default_rng(seed)
+    lo, hi = _joint_box(arm, c)
+    S = rng.uniform(lo, hi, size=(nodes, n))
+    gS, _ = C.constraint_values(arm, S, F, c)
+    freeS = C.feasible_mask(gS, lay)
+    Sf = S[freeS]
+    if progress is not None:
+        progress("roadmap nodes", len(Sf), nodes)
+
+    # 3. goals: q* first, random free angles with the last two joints in closed form (eq. 7),
+    # and the roadmap nodes whose end-points are nearest the target projected onto it (goals
+    # next to the roadmap); kept where they reach the target to 1e-12 b and are feasible
+    parts = [qstar[None], op._random_nodes(arm, T, c, samples, rng)]
+    if len(Sf):
+        dT = np.hypot(*(kinematics.endpoint(arm, Sf) - T).T)
+        parts.append(op._project(arm, Sf[np.argsort(dT, kind="stable")[:samples]], T))
+    goals = np.concatenate(parts)
+    goals = goals[np.all(np.isfinite(goals), axis=1)]
+    goals = goals[np.hypot(*(kinematics.endpoint(arm, goals) - T).T) <= 1e-12 * b]
+    gG, _ = C.constraint_values(arm, goals, F, c)
+    goals = goals[C.feasible_mask(gG, lay)]
+    m0 = len(Sf)
+    i_q0 = m0
+    i_goal = np.arange(m0 + 1, m0 + 1 + len(goals))
+    allq = np.vstack([Sf, q0[None], goals])
+    M = len(allq)
+    detail = _prm_detail(nodes, seed, k, m0, len(goals), samples)
+    if not m0 or not len(goals):
+        return finish(
+            "motion_blocked",
+            f"target {T.tolist()} has a feasible configuration, but the roadmap has "
+            f"{m0} feasible random configurations of {nodes} and {len(goals)} feasible goal "
+            "configurations: nothing to search",
+            detail, nodes=M, expanded=check.count,
+        )  # fmt: skip
+
+    # edges: every roadmap node to its k nearest roadmap nodes, q0 and every goal to their k
+    # nearest roadmap nodes (largest-joint distance), each pair once
+    tree = cKDTree(Sf)
+    kk = min(k + 1, m0)
+    _, nb = tree.query(Sf, k=kk, p=np.inf)
+    nb = np.asarray(nb).reshape(m0, kk)
+    ua = np.repeat(np.arange(m0), kk)
+    va = nb.ravel()
+    ke = min(k, m0)
+    _, nb2 = tree.query(allq[m0:], k=ke, p=np.inf)
+    nb2 = np.asarray(nb2).reshape(M - m0, ke)
+    ub = np.repeat(np.arange(m0, M), ke)
+    vb = nb2.ravel()
+    ua, va = np.concatenate([ua, ub]), np.concatenate([va, vb])
+    sel = (ua != va) & (va < m0)
+    ua, va = ua[sel], va[sel]
+    keys = np.unique(np.minimum(ua, va) * M + np.maximum(ua, va))
+    u, v = keys // M, keys % M
+    # certified by the Lipschitz margin rule (as the lattice), the others traced now
+    gA = np.vstack([gS[freeS], C.constraint_values(arm, allq[m0:], F, c)[0]])
+    marg = _margins(arm, gA, c)
+    R = op.lever_arms(arm)
+    dq = allq[v] - allq[u]
+    cert = marg[u] + marg[v] > np.abs(dq) @ R
+    alive = np.ones(len(u), dtype=bool)
+    unc = np.flatnonzero(~cert)
+    if len(unc) and c.obstacles:
+        alive[unc] = op._trace(arm, allq[u[unc]], allq[v[unc]], c, step, float(np.sum(R)))
+        check.count += len(unc)
+    if progress is not None:
+        progress("roadmap edges", int(alive.sum()), len(u))
+    u, v = u[alive], v[alive]
+    w = _norm(objective, allq[v] - allq[u])
+    valid = np.zeros(len(u), dtype=bool)
+
+    # 4. lazily validated Dijkstra
+    path, dist, exhausted = _lazy_dijkstra(allq, u, v, w, valid, i_q0, i_goal, check, progress)
+    if exhausted:
+        return finish(
+            "motion_blocked",
+            f"the roadmap search stopped after {_MAX_ROUNDS} rounds of lazy edge validation "
+            "without a path whose every motion passes the check",
+            detail, nodes=M, expanded=check.count,
+        )  # fmt: skip
+    if path is None:
+        blockers = _prm_blockers(S, gS, freeS, Sf, np.isfinite(dist[:m0]), lay)
+        what = ", ".join(blockers) if blockers else "the checked motions"
+        return finish(
+            "motion_blocked",
+            f"target {T.tolist()} has feasible configurations, but no collision-free feasible "
+            f"motion from q0 to any of them was found on the roadmap ({m0} feasible random "
+            f"configurations, seed {seed}, {len(goals)} goal configurations); in the way: "
+            f"{what}",
+            detail, nodes=M, expanded=check.count,
+        )  # fmt: skip
+
+    # 5. shortcut, final re-check
+    Q = _shortcut(path, check)
+    return finish("ok", "", detail, Q=Q, nodes=M, expanded=check.count,
+                  min_distance=_swept(arm, Q, c, step))  # fmt: skip
+
+
+def _prm_detail(nodes, seed, k, kept, goals, samples) -> str:
+    return (
+        f"shortest path, then shortcut, on a probabilistic roadmap of {nodes} random "
+        f"configurations (seed {seed}), {k} nearest neighbours: optimal on that graph, not "
+        f"globally; probabilistically complete only ({kept} feasible kept; q0 and {goals} "
+        f"feasible goal configurations: {samples} random free angles with the last two joints "
+        "in closed form, the nearest roadmap nodes projected onto the target, and the feasible "
+        "optimum; largest-joint neighbours)"
+    )
+
+
+def _prm_blockers(S, gS, freeS, Sf, reached, lay) -> list[str]:
+    """Constraint names violated at the infeasible random configurations whose nearest
+    feasible one is reachable from q0 (what walls the reached part in), each once."""
+    if not reached.any() or freeS.all():
+        return []
+    _, j = cKDTree(Sf).query(S[~freeS], k=1, p=np.inf)
+    names: list[str] = []
+    for row in gS[~freeS][reached[np.asarray(j)]][:2000]:
+        for x in feasible.violated_names(row, lay):
+            if x not in names:
+                names.append(x)
+    return names
 
 
 def _lattice_detail(sp, K, goals, samples) -> str:
