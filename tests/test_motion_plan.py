@@ -382,3 +382,15 @@ def test_n4_no_obstacles_is_the_direct_move():
     np.testing.assert_allclose(plan.q, Q04 + t[:, None] * d, atol=1e-12)
     assert plan.cost == pytest.approx(float(np.linalg.norm(d)), rel=1e-12)
     assert plan.nodes == 2 and "direct straight motion" in plan.resolution
+
+
+def test_n4_sparse_roadmap_fails_honestly(scene4_plan):
+    # probabilistically complete only: on the scene the default roadmap solves (the fixture),
+    # 20 random configurations with one neighbour each find no path, and say so in the result
+    c, solved = scene4_plan
+    assert solved.success
+    plan = motion_plan.plan_motion(ARM4, TARGET4, F, Q04, constraints=c, nodes=20, neighbours=1)
+    assert plan.status == "motion_blocked" and not plan.success
+    assert plan.q.shape == (0, 4) and math.isnan(plan.cost)
+    assert "roadmap" in plan.message and "seed 0" in plan.message
+    assert "probabilistically complete only" in plan.resolution
