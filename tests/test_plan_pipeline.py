@@ -183,3 +183,31 @@ def test_motion_from_an_earlier_waypoint_is_checked(monkeypatch, failed):
         if str(res.status[k]) == "ok":
             start = res.q0[k]
             assert dense_min(np.vstack([start, res.q[k]]), PATH_SCENE)[0] > CLEARANCE / 2
+
+
+def test_cli_plan_four_segments_on_the_roadmap(capsys, tmp_path):
+    """n = 4 (a probabilistic roadmap): the CLI's rows are collision-free by the dense check,
+    each confirmed by the simulator, the last on the target."""
+    arm4 = presets.paper_arm(4)
+    q04 = np.array([0.5, -0.3, -0.4, -0.3])
+    scene4 = (ob.Circle([6.5, -2.25], 0.25), ob.Circle([7.75, -0.25], 0.25))
+    out = tmp_path / "plan4.csv"
+    code, obj, _ = run(
+        capsys, "plan", 5.0, -2.5, "--segments", 4, "--q0", *q04.tolist(),
+        "--obstacle", "circle", 6.5, -2.25, 0.25, "--obstacle", "circle", 7.75, -0.25, 0.25,
+        "--clearance", CLEARANCE, "--out", out, "--no-progress",
+    )  # fmt: skip
+    assert code == 0 and obj["status"] == "ok", obj
+    assert "probabilistic roadmap" in obj["plan"]["resolution"]
+    rows = read_csv(out)
+    assert all(r["status"] == "ok" and float(r["endpoint_error"]) <= 1e-8 for r in rows)
+    q = np.array([[float(r[f"q{i}"]) for i in (1, 2, 3, 4)] for r in rows])
+    assert np.hypot(*(kinematics.endpoint(arm4, q[-1]) - [5.0, -2.5])) <= 1e-12
+    qs = np.vstack([q04, q])
+    d_obs = math.inf
+    for qa, qb in itertools.pairwise(qs):
+        k = max(2, math.ceil(float(np.max(np.abs(qb - qa))) / DENSE_RAD) + 1)
+        Q = qa + np.linspace(0.0, 1.0, k)[:, None] * (qb - qa)
+        d_obs = min(d_obs, float(ob.obstacle_distances(arm4, Q, scene4).min()))
+        assert float(ob.self_distance(arm4, Q).min()) > 0.0
+    assert d_obs > CLEARANCE / 2
