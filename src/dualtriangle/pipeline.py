@@ -61,7 +61,15 @@ from .errors import (
     status_array,
 )
 from .manipulator import Manipulator
-from .redundancy import OBJECTIVES, SOLVE_OBJECTIVES, IKResult, ik, objective_value
+from .redundancy import (
+    DEFAULT_GRID_POINTS,
+    OBJECTIVES,
+    SOLVE_OBJECTIVES,
+    IKResult,
+    _ik_checked,
+    ik,
+    objective_value,
+)
 from .segment import monotonicity_threshold, stiffness
 
 __all__ = [
@@ -228,7 +236,8 @@ class SolveResult:
 
 
 def _check_arm(arm):
-    check_arm(arm, show=repr)
+    if not isinstance(arm, Manipulator):  # the common case without check_arm's import
+        check_arm(arm, show=repr)
 
 
 # the objectives whose configuration is where first-order steps land, not on the target
@@ -317,6 +326,16 @@ def _check_constraints(
 def _check_q0(arm, q0):
     if q0 is None:
         return arm.straight_pose()
+    if isinstance(q0, tuple | list | np.ndarray):
+        # one configuration of numbers: ``arm.check_q``'s conversion, and accepted without
+        # its array passes when finite (the sum of finite entries is finite unless it
+        # overflows, which goes through check_q and is accepted there)
+        try:
+            q = np.asarray(q0, dtype=float)
+        except (TypeError, ValueError):
+            q = None
+        if q is not None and q.shape == (arm.n,) and math.isfinite(sum(q.tolist())):
+            return q
     q = arm.check_q("q0", q0)
     if q.shape != (arm.n,):
         raise invalid(f"q0 must be one configuration of {arm.n} joint angles, got shape {q.shape}")
@@ -623,6 +642,7 @@ class _Batch:
     objective: str
     simulate: bool
     single: bool  # one target of shape (2,): the result has scalars (docs/conventions.md)
+    tables: _stages.Tables  # the arm's compiled-stage tables, looked up once per call
     q: np.ndarray  # (N, n) from the redundancy resolution
     tau: np.ndarray  # (N, n) J(q)^T F
     delta: np.ndarray  # (N, n) eq. (5)
@@ -663,9 +683,15 @@ class _Batch:
         N, n = target.shape[0], arm.n
         # every float array NaN: disjoint blocks of one allocation, (N, ...) C-contiguous
         layout, size = _float_layout(N, n)
-        block = np.full(size, np.nan)
+        block = np.empty(size)
+        block.fill(np.nan)
         arrays = {name: block[lo:hi].reshape(shape) for name, (lo, hi, shape) in layout.items()}
         flags = np.zeros((2, N), dtype=bool)
+        # object arrays filled in place (np.full's own passes cost more than the fill for one)
+        status = np.empty(N, dtype=object)
+        status.fill(OK)
+        message = np.empty(N, dtype=object)
+        message.fill("")
         return cls(
             arm=arm,
             target=target,
@@ -674,10 +700,11 @@ class _Batch:
             objective=objective,
             simulate=simulate,
             single=single,
+            tables=_stages.tables(arm),
             stable=flags[0],
             ran_sim=flags[1],
-            status=np.full(N, OK, dtype=object),
-            message=np.full(N, "", dtype=object),
+            status=status,
+            message=message,
             q=arrays["q"],
             tau=arrays["tau"],
             delta=arrays["delta"],
@@ -720,7 +747,7 @@ class _Batch:
 
 def _stage_eq2(batch: _Batch) -> None:
     """Eq. (2): parameters that make a segment two-mode at q = 0 are refused outright."""
-    bad_seg = _stages.tables(batch.arm).eq2_failure
+    bad_seg = batch.tables.eq2_failure
     if bad_seg >= 0:
         batch.fail(batch.ok, "unstable_parameters", _eq2_message(batch.arm, bad_seg))
 
@@ -728,7 +755,7 @@ def _stage_eq2(batch: _Batch) -> None:
 def _stage_q0(batch: _Batch) -> None:
     """q0 within the joint limits: the simulator is released from it."""
     arm, q0 = batch.arm, batch.q0
-    limits = _stages.tables(arm).limits
+    limits = batch.tables.limits
     beyond = [abs(x) >= lim for x, lim in zip(q0.tolist(), limits.tolist(), strict=True)]
     if any(beyond):
         at = beyond.index(True)
@@ -761,14 +788,7 @@ def _stage_redundancy(batch: _Batch) -> None:
         if batch.status[0] != OK:
             return
         # a single target goes in as shape (2,) so that ik's message does not name an index
-        one: IKResult = ik(
-            arm,
-            batch.target[0],
-            q0=batch.q0,
-            objective=batch.objective,
-            joint_ranges=ranges,
-            **geometric,
-        )
+        one = _ik(batch, batch.target[0], ranges, geometric)
         batch.q[0] = one.q
         batch.endpoint[0] = one.endpoint
         if one.status != OK:
@@ -777,14 +797,7 @@ def _stage_redundancy(batch: _Batch) -> None:
     ok = batch.ok
     if not np.any(ok):
         return
-    res: IKResult = ik(
-        arm,
-        batch.target[ok],
-        q0=batch.q0,
-        objective=batch.objective,
-        joint_ranges=ranges,
-        **geometric,
-    )
+    res = _ik(batch, batch.target[ok], ranges, geometric)
     idx = np.flatnonzero(ok)
     batch.q[idx] = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
     batch.endpoint[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
@@ -797,6 +810,21 @@ def _stage_redundancy(batch: _Batch) -> None:
         # the batch summary quotes ik's own account of its first failure; its index is the
         # batch's, since the stages before fail every target or none
         batch.summary_detail[int(idx[failed[0]])] = str(res.summary)
+
+
+def _ik(batch: _Batch, T: np.ndarray, ranges: np.ndarray | None, geometric: dict) -> IKResult:
+    """:func:`redundancy.ik` of the targets T (2,) or (M, 2) from the batch's q0.
+
+    Without joint ranges and obstacles, ik's solver is called without ik's validation:
+    solve's own checks of the target, q0 and objective are ik's (the same conversions and
+    accepted ranges), and only q, endpoint, status, message and summary of its result are read
+    (so q0 is not copied for it).
+    """
+    if ranges is None and not geometric:
+        return _ik_checked(batch.arm, T, batch.q0, batch.objective, DEFAULT_GRID_POINTS)
+    return ik(
+        batch.arm, T, q0=batch.q0, objective=batch.objective, joint_ranges=ranges, **geometric
+    )
 
 
 def _stage_given(batch: _Batch, q: np.ndarray, status: str, message: str) -> None:
@@ -968,7 +996,7 @@ def _stage_after_ik(batch: _Batch) -> None:
     the load margin of the stable ones (NaN for "never").
     """
     arm = batch.arm
-    tb = _stages.tables(arm)
+    tb = batch.tables
     # the load margin is lost where a rest length leaves the bounds the user gave (issue 10)
     cons = batch.cons
     bounds: tuple[float, ...] = ()
@@ -980,12 +1008,13 @@ def _stage_after_ik(batch: _Batch) -> None:
         # one target: the per-target kernel writes into the batch's rows (no thread launch);
         # the default bounds (0, inf) are after_ik's, bit for bit
         lmin, lmax = bounds if bounds else (0.0, math.inf)
+        fx, fy = batch.force[0].tolist()
         code, where, stable, margin = _stages.after_ik_bounded(
             tb.table,
             tb.singular,
             batch.q[0],
-            batch.force[0, 0],
-            batch.force[0, 1],
+            fx,
+            fy,
             lmin,
             lmax,
             batch.tau[0],
@@ -1247,7 +1276,8 @@ def _result(batch: _Batch) -> SolveResult:
     # where q puts the end-point vs the target (NaN without q): the target for the exact
     # objectives, for ``linearized`` how far eq. (16)'s first-order step lands from it
     if batch.single:
-        terr = np.hypot(p[0, 0] - T[0, 0], p[0, 1] - T[0, 1])
+        (px, py), (tx, ty) = p[0].tolist(), T[0].tolist()  # float64 without numpy scalars
+        terr = np.hypot(px - tx, py - ty)
         one_status = Status(batch.status[0])
         simulated = None
         if (batch.simulate or batch.trans is not None) and batch.ran_sim[0]:

@@ -466,13 +466,14 @@ def _ik_n3_one(arm, t, q0, objective, G) -> IKResult | None:
     a0, a1, a2 = q0.tolist()
     if not (abs(a0) < lim[0] and abs(a1) < lim[1] and abs(a2) < lim[2]):
         return None
-    r = np.hypot(t[0] - base, t[1])
+    tx, ty = t.tolist()  # Python floats: the same float64 arithmetic without numpy scalars
+    r = np.hypot(tx - base, ty)
     if not (lo <= r <= hi):
         return None
     q = np.empty(3)
     ep = np.empty(2)
     f, terr = _n3.solve_one(
-        t[0], t[1], _n3.OBJECTIVE_CODES[objective], q0, _s_grid(G), links, limits,
+        tx, ty, _n3.OBJECTIVE_CODES[objective], q0, _s_grid(G), links, limits,
         base, scale, LIMIT_MARGIN, q, ep,
     )  # fmt: skip
     found = f == f  # not NaN
@@ -631,25 +632,49 @@ def ik(
     objective = check_choice("objective", objective, OBJECTIVES, as_list=True)
     T = _check_target(arm, target)
     progress = _check_progress(progress)
-    single = T.ndim == 1
-    batch_shape = T.shape[:-1]
-    T = T.reshape(-1, 2)
-    n = arm.n
-    if q0 is None:
-        q0 = arm.straight_pose()
-    else:
-        q0 = as_finite_array("q0", q0)
-        if q0.shape != (n,):
-            raise invalid(
-                f"q0 must hold {n} joint angles (one per segment), got shape {q0.shape}: "
-                f"{np.asarray(q0).tolist()!r}"
-            )
-        q0 = q0.copy()
+    q0 = _check_q0(arm, q0)
     if grid_points is None:
         G = DEFAULT_GRID_POINTS
     else:
         G = check_int("grid_points", grid_points, MIN_GRID_POINTS)
+    return _ik_checked(arm, T, q0, objective, G, progress)
 
+
+def _check_q0(arm: Manipulator, q0) -> np.ndarray:
+    """ik's q0: a finite (n,) float array of its own (a copy), the straight pose for None."""
+    n = arm.n
+    if q0 is None:
+        return arm.straight_pose()
+    if type(q0) is np.ndarray and q0.dtype == np.float64 and q0.shape == (n,):
+        # one configuration as the pipeline passes it: finite iff the sum is (an overflow of
+        # finite entries goes the general way, which accepts it)
+        if math.isfinite(sum(q0.tolist())):
+            return q0.copy()
+    q0 = as_finite_array("q0", q0)
+    if q0.shape != (n,):
+        raise invalid(
+            f"q0 must hold {n} joint angles (one per segment), got shape {q0.shape}: "
+            f"{np.asarray(q0).tolist()!r}"
+        )
+    return q0.copy()
+
+
+def _ik_checked(
+    arm: Manipulator,
+    T: np.ndarray,
+    q0: np.ndarray,
+    objective: str,
+    G: int,
+    progress: Callable[[int, int, int], None] | None = None,
+) -> IKResult:
+    """:func:`ik` (no joint ranges, no obstacles) of inputs validated already: T finite
+    points (..., 2) in the accepted range (:func:`_check_target`), q0 a finite (n,) float
+    array, objective one of :data:`OBJECTIVES`, G a valid ``grid_points``. The pipeline,
+    which has validated them by its own checks, calls it directly."""
+    single = T.ndim == 1
+    batch_shape = T.shape[:-1]
+    T = T.reshape(-1, 2)
+    n = arm.n
     N = len(T)
     if single and n == 3 and objective != "linearized":
         res = _ik_n3_one(arm, T[0], q0, objective, G)
