@@ -959,7 +959,7 @@ def _stage_hint(batch: _Batch) -> None:
     objective: one feasible resolution per such failure."""
     if batch.objective in _STEPPED:
         return
-    hinted = [i for i in range(batch.status.shape[0]) if batch.status[i] in _HINTED]
+    hinted = [i for i, st in enumerate(batch.status.tolist()) if st in _HINTED]
     if not hinted:
         return  # the usual case: no constraint object built (microseconds of a single solve)
     arm = batch.arm
