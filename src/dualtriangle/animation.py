@@ -262,6 +262,7 @@ def animate(
     from matplotlib import animation as manim
     from matplotlib import cm, colors
 
+    from .obstacles import Circle, Polygon
     from .plots import draw_manipulator, draw_obstacles
 
     out = Path(out)
@@ -279,11 +280,12 @@ def animate(
     obstacles = list(obstacles)
     # the frame shows the circles and polygons whole (a half-plane is clipped to the frame)
     shapes = [
-        o.center + o.radius * np.array([[-1, -1], [1, 1]])
+        o.center + o.radius * np.array([[-1.0, -1.0], [1.0, 1.0]])
+        if isinstance(o, Circle)
+        else o.vertices
         for o in obstacles
-        if hasattr(o, "radius")
+        if isinstance(o, Circle | Polygon)
     ]
-    shapes += [o.vertices for o in obstacles if hasattr(o, "vertices")]
     pts = np.concatenate([corners.reshape(-1, 2), frames.targets.reshape(-1, 2), *shapes])
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     b = arm.length_scale

@@ -249,14 +249,11 @@ def _constraint_options(p, *, load: bool = True, feasible: bool = True) -> None:
         metavar="LO HI",
         help="per-joint ranges LO1 HI1 ... LOn HIn inside the joint limits (rad)",
     )
-    g.add_argument(
-        "--obstacle",
-        nargs="+",
-        action="append",
-        default=None,
-        metavar="KIND",
-        help="an obstacle the arm's outline must keep clear of (repeatable): 'circle X Y R' or "
+    _obstacle_arguments(
+        g,
+        "an obstacle the arm's outline must keep clear of (repeatable): 'circle X Y R' or "
         "'polygon X1 Y1 X2 Y2 X3 Y3 ...' (convex); the arm must not overlap itself either",
+        None,
     )
     g.add_argument(
         "--clearance",
@@ -271,6 +268,21 @@ def _constraint_options(p, *, load: bool = True, feasible: bool = True) -> None:
         default=None,
         help="the half-plane x < 0 behind the base is an obstacle too",
     )
+
+
+def _obstacle_arguments(g, obstacle_help: str, base_wall_help: str | None) -> None:
+    """``--obstacle KIND ...`` (repeatable; read by :func:`_obstacles_from`) and, with a help
+    text, ``--base-wall``: the constraint options' and ``animate``'s."""
+    g.add_argument(
+        "--obstacle",
+        nargs="+",
+        action="append",
+        default=None,
+        metavar="KIND",
+        help=obstacle_help,
+    )
+    if base_wall_help is not None:
+        g.add_argument("--base-wall", action="store_true", default=None, help=base_wall_help)
 
 
 def _constraint_kwargs(args, config) -> dict:
@@ -802,20 +814,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="number of frames (default: every waypoint of a path, 120 of a time series)",
     )
-    p.add_argument(
-        "--obstacle",
-        nargs="+",
-        action="append",
-        default=None,
-        metavar="KIND",
-        help="an obstacle to draw in every frame (repeatable): 'circle X Y R' or 'polygon X1 Y1 "
-        "X2 Y2 X3 Y3 ...', as for plan and path (default: the config file's obstacles)",
-    )
-    p.add_argument(
-        "--base-wall",
-        action="store_true",
-        default=None,
-        help="draw the half-plane x < 0 behind the base (as for plan and path)",
+    _obstacle_arguments(
+        p,
+        "an obstacle to draw in every frame (repeatable): 'circle X Y R' or 'polygon X1 Y1 X2 Y2 "
+        "X3 Y3 ...', as for plan and path (default: the config file's obstacles)",
+        "draw the half-plane x < 0 behind the base (as for plan and path)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(handler=_cmd_animate)

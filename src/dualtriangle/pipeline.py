@@ -1746,7 +1746,7 @@ def solve_path(
         planned = plan_path(arm, t, F, q_prev, objective, cons)
     return _path_through(
         arm, t, F, q_prev, objective, simulate, progress, on_waypoint, transition,
-        transition_threshold, options, planned, mj_options,
+        transition_threshold, options, cons, planned, mj_options,
     )  # fmt: skip
 
 
@@ -1771,16 +1771,18 @@ def _path_through(
     transition: str,
     transition_threshold: float,
     options: dict,
+    cons: _constraints.Constraints | None,
     planned,
     mj_options: dict | None,
 ) -> PathResult:
     """The waypoint loop of :func:`solve_path` / :func:`solve_plan` on checked inputs.
 
-    ``planned`` (or None): the configurations chosen before the loop, with per-waypoint
-    ``q`` (N, n), ``status`` and ``messages`` and the plan's ``cost``, ``min_distance``,
-    ``missed`` and ``resolution`` (:class:`obstacle_paths.ObstaclePath` and
-    :class:`_PlannedWaypoints` have them); each goes through the later stages (control law,
-    checks, simulation) from the previous solved configuration.
+    ``cons``: the constraints ``options`` make (checked already). ``planned`` (or None): the
+    configurations chosen before the loop, with per-waypoint ``q`` (N, n), ``status`` and
+    ``messages`` and the plan's ``cost``, ``min_distance``, ``missed`` and ``resolution``
+    (:class:`obstacle_paths.ObstaclePath` and :class:`_PlannedWaypoints` have them); each goes
+    through the later stages (control law, checks, simulation) from the previous solved
+    configuration.
     """
     N, n = t.shape[0], arm.n
     feasible = bool(options.get("feasible", False))
@@ -1801,8 +1803,7 @@ def _path_through(
                 if status_k == OK and not np.array_equal(q_prev, plan_prev):
                     # an earlier planned waypoint failed in the pipeline: this motion starts
                     # from the last solved configuration, not where the plan checked it from
-                    cons = _check_constraints(arm, objective, **options)
-                    assert cons is not None
+                    assert cons is not None  # a plan is made among obstacles
                     blocked = _motion_blocker(arm, q_prev, planned.q[k], F[k], cons)
                     if blocked:
                         status_k, message_k = (
@@ -2105,7 +2106,7 @@ def solve_plan(
         )  # fmt: skip
     return _path_through(
         arm, t, np.broadcast_to(F, t.shape).copy(), q_prev, objective, simulate, progress,
-        on_waypoint, "direct", _transition.PATH_THRESHOLD, options, waypoints, mj_options,
+        on_waypoint, "direct", _transition.PATH_THRESHOLD, options, cons, waypoints, mj_options,
     )  # fmt: skip
 
 
