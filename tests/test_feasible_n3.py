@@ -380,3 +380,24 @@ def test_resolve_dispatches_here(arm):
     o = feasible.resolve(arm, T, F, Q0, "min-norm", c)
     o2 = solve(arm, T, F, Q0, "min-norm", c)
     assert o.found and o.q.tobytes() == o2.q.tobytes() and o.value == o2.value
+
+
+@pytest.mark.parametrize("objective", ["sum-abs", "max-abs", "min-norm"])
+def test_collision_free_optimum_against_brute_force(arm, objective):
+    """A circle on the free optimum's joint 3: the optimum moves off it, to the best point of
+    the free part of the solution set, no worse than the dense brute force over it and within
+    its sampling of it."""
+    from dualtriangle.obstacles import Circle, obstacle_distances
+
+    T, F = CASES[3]
+    free = redundancy.ik(arm, T, q0=Q0, objective=objective)
+    joint3 = kinematics.joint_positions(arm, free.q)[2]
+    circle = Circle(joint3, 0.2)
+    assert obstacle_distances(arm, free.q, [circle])[0] < 0.0  # the free optimum collides
+    c = C.Constraints.make(arm, obstacles=[circle], clearance=0.02)
+    o, Q, _, ok = check(arm, T, F, c, objective)
+    assert o.value > free.objective_value + 1e-6
+    assert obstacle_distances(arm, o.q, [circle])[0] > 0.02 - 1e-12
+    # the brute force's best free sample is close: the solver found the same free interval
+    vb = float(redundancy.objective_value(objective, Q[ok], Q0).min())
+    assert vb - o.value < 1e-3 * (1.0 + abs(vb))
