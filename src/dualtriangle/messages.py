@@ -7,7 +7,14 @@ these texts unchanged in its JSON ``error.message``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
 __all__ = [
+    "Deferred",
+    "deferred_message",
     "joint_limit",
     "nonpositive_rest_length",
     "q0_in_collision",
@@ -15,6 +22,54 @@ __all__ = [
     "start_beyond_joint_limit",
     "transition_infeasible",
 ]
+
+
+class Deferred:
+    """A batch's per-element messages, formatted on first access.
+
+    Formatting one failure's message costs a few microseconds (its numbers at 17 digits), more
+    than solving it (a linearized step is ~0.3 us): a batch whose elements mostly fail would
+    spend nearly all its time writing texts nobody may read, and 10^8 of them would not fit in
+    memory (issue 9). ``build()`` returns the messages (an object ndarray of ``str``); it must
+    read only values of its own (copies taken when the result was made), never arrays the
+    caller can still change.
+    """
+
+    __slots__ = ("build",)
+
+    def __init__(self, build: Callable[[], Any]) -> None:
+        self.build = build
+
+
+class _DeferredField:
+    """Descriptor of a frozen result dataclass's ``message`` field (installed by
+    :func:`deferred_message`): the value given is stored as it is; a :class:`Deferred` is
+    built on first read and its messages kept from then on."""
+
+    def __init__(self, name: str) -> None:
+        self._slot = "_" + name + "_value"
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = obj.__dict__[self._slot]
+        if isinstance(value, Deferred):
+            value = value.build()
+            obj.__dict__[self._slot] = value
+        return value
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        # a frozen dataclass's __init__ sets its fields with object.__setattr__, which comes
+        # here; the class's own __setattr__ still refuses any later assignment
+        obj.__dict__[self._slot] = value
+
+
+def deferred_message(cls: type[T]) -> type[T]:
+    """Class decorator, above ``@dataclass``: the ``message`` field of ``cls`` accepts a
+    :class:`Deferred` (formatted on first read). The field stays a field as any other (in
+    ``__init__``, ``fields``, ``repr``, ``==``, ``replace``), each read gives the messages."""
+    setattr(cls, "message", _DeferredField("message"))  # noqa: B010 (mypy cannot type it)
+    return cls
 
 
 def joint_limit(q: float, limit: float) -> str:

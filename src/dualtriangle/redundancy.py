@@ -28,11 +28,12 @@ import math
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _n3, messages
+from . import _linearized, _n3, messages
 from .errors import (
     MAGNITUDE_RANGE,
     OK,
@@ -84,6 +85,7 @@ MIN_GRID_POINTS = 16
 _TWO_PI = 2.0 * math.pi
 
 
+@messages.deferred_message
 @dataclass(frozen=True)
 class IKResult:
     """Result of :func:`ik`.
@@ -117,7 +119,9 @@ class IKResult:
     status : ndarray of Status or Status
         ``"ok"``, ``"unreachable"``, ``"joint_limits"`` or ``"singular_jacobian"``.
     message : ndarray of str or str
-        Per target: the explanation of its failure, ``""`` where ok.
+        Per target: the explanation of its failure, ``""`` where ok. A batch formats its
+        messages on the first read of the field (:func:`messages.deferred_message`): most
+        of a large batch may fail, and writing each text costs more than solving it.
     summary : str
         The first failure (naming its index in a batch); ``""`` when every target succeeded.
     target : ndarray, shape (..., 2)
@@ -260,9 +264,13 @@ def linearized_step(arm: Manipulator, q0: ArrayLike, target: ArrayLike) -> np.nd
     J = jacobian(arm, q0)
     inv, _ = _jjt_inverse(J)
     dp = target - endpoint(arm, q0)
+    # written out elementwise, not as matrix products: BLAS rounds a product of one target
+    # differently from that of a batch, and a batch must equal its targets one by one
+    dx, dy = dp[..., 0, None], dp[..., 1, None]
     with np.errstate(invalid="ignore"):
-        lam = dp @ inv.T  # (J J^T)^-1 is symmetric
-        return lam @ J
+        lam_x = dx * inv[0, 0] + dy * inv[0, 1]
+        lam_y = dx * inv[1, 0] + dy * inv[1, 1]
+        return lam_x * J[0] + lam_y * J[1]
 
 
 # --------------------------------------------------------------------------------------
@@ -659,6 +667,60 @@ def _check_q0(arm: Manipulator, q0) -> np.ndarray:
     return q0.copy()
 
 
+@dataclass(frozen=True)
+class _Failures:
+    """What :func:`_ik_checked`'s failure messages say, copied when the result is made (a
+    batch formats its messages on first read: :class:`messages.Deferred`).
+
+    ``rows`` (k,) the failing targets' indices, ``codes`` (k,) their status codes (indices
+    into ``_STATUSES``), ``T`` (k, 2) the targets, ``r`` (k,) their distances from joint 1,
+    ``q`` (k, n) where the linearized steps land (None for the exact objectives); the
+    constant parts of the texts formatted once (q0, the limits, the workspace annulus,
+    cond(J(q0) J(q0)^T)).
+    """
+
+    rows: np.ndarray
+    codes: np.ndarray
+    T: np.ndarray
+    r: np.ndarray
+    q: np.ndarray | None
+    q0_text: str
+    limits_text: str
+    annulus_text: str
+    cond: float
+
+    def explain(self, j: int, where: str) -> str:
+        """The message of failure j (0 <= j < k), ``where`` naming the target."""
+        st = _STATUSES[int(self.codes[j])]
+        if st == "unreachable":
+            return (
+                f"{where} is unreachable: its distance {float(self.r[j]):.17g} from joint 1 "
+                f"lies outside {self.annulus_text}"
+            )
+        if st == "singular_jacobian":
+            return (
+                f"eq. (16) cannot be evaluated at q0 = {self.q0_text}: cond(J J^T) = "
+                f"{self.cond:.3g} > {COND_MAX:g} ({where})"
+            )
+        if self.q is not None:
+            return (
+                f"{where}: the linearized step from q0 = {self.q0_text} lands at q = "
+                f"{_fmt_list(self.q[j].tolist())}, at or beyond the joint limits "
+                f"|q_i| < {self.limits_text}"
+            )
+        return f"{where} is reachable only with some |q_i| at or beyond the joint limits " + (
+            self.limits_text
+        )
+
+    def messages(self, shape: tuple[int, ...]) -> np.ndarray:
+        """Every target's message, ``""`` where ok: an object array of the batch ``shape``."""
+        out = np.full(int(np.prod(shape)), "", dtype=object)
+        T = self.T.tolist()
+        for j, k in enumerate(self.rows.tolist()):
+            out[k] = self.explain(j, f"target {_fmt_list(T[j])}")
+        return out.reshape(shape)
+
+
 def _ik_checked(
     arm: Manipulator,
     T: np.ndarray,
@@ -689,6 +751,7 @@ def _ik_checked(
     # status per target as an index into _STATUSES (object arrays only at the end)
     code = np.zeros(N, dtype=np.intp)
     message = np.full(N, "", dtype=object)
+    deferred = None  # a batch's failure messages, formatted on first read
     summary = ""
     r = rmin = rmax = cond = math.nan
     ep = terr = None
@@ -714,10 +777,18 @@ def _ik_checked(
                 code[idx] = _SINGULAR
             else:
                 dq = linearized_step(arm, q0, Tr)
-                qq = q0 + dq
+                # where each step lands, its value, p(q) and |p(q) - T| in one compiled pass
+                M = len(Tr)
+                qq, ff, inside = np.empty((M, n)), np.empty(M), np.empty(M, dtype=bool)
+                ep_l, terr_l = np.empty((M, 2)), np.empty(M)
+                _linearized.landings(links, base, limits, q0, dq, Tr, qq, ff, inside, ep_l, terr_l)
                 q[idx] = qq
-                f[idx] = np.sum(dq * dq, axis=1)
-                code[np.flatnonzero(reach)[~arm.within_limits(qq)]] = _JOINT_LIMITS
+                f[idx] = ff
+                ep = np.full((N, 2), np.nan)
+                terr = np.full(N, np.nan)
+                ep[idx] = ep_l
+                terr[idx] = terr_l
+                code[np.flatnonzero(reach)[~inside]] = _JOINT_LIMITS
         else:
             if n == 1:
                 qq, ff, found = _solve_n1(arm, Tr, q0, objective)
@@ -737,45 +808,26 @@ def _ik_checked(
             if not found.all():
                 code[np.flatnonzero(reach)[~found]] = _JOINT_LIMITS
 
-        bad = np.flatnonzero(code).tolist()  # messages are built for the failures only
-        # the constant parts formatted once, the rows as Python floats (same digits as _fmt)
-        codes = code[bad].tolist()
-        T_bad = T[bad].tolist()
-        r_bad = r[bad].tolist() if isinstance(r, np.ndarray) else [r] * len(bad)
-        q_bad = q[bad].tolist() if objective == "linearized" else None
-        q0_s = _fmt(q0) if bad else ""  # 17 digits per entry: only for a message
-        limits_s = _fmt(limits) if bad else ""
-        annulus = f"the workspace annulus [{rmin:.17g}, {rmax:.17g}]"
-
-        def explain(j: int, where: str) -> str:
-            st = _STATUSES[codes[j]]
-            if st == "unreachable":
-                return (
-                    f"{where} is unreachable: its distance {r_bad[j]:.17g} from joint 1 lies "
-                    f"outside {annulus}"
-                )
-            if st == "singular_jacobian":
-                return (
-                    f"eq. (16) cannot be evaluated at q0 = {q0_s}: cond(J J^T) = {cond:.3g} "
-                    f"> {COND_MAX:g} ({where})"
-                )
-            if q_bad is not None:
-                return (
-                    f"{where}: the linearized step from q0 = {q0_s} lands at q = "
-                    f"{_fmt_list(q_bad[j])}, at or beyond the joint limits |q_i| < {limits_s}"
-                )
-            return (
-                f"{where} is reachable only with some |q_i| at or beyond the joint limits "
-                f"{limits_s}"
-            )
-
-        for j, k in enumerate(bad):
-            message[k] = explain(j, f"target {_fmt_list(T_bad[j])}")
-        if bad:
-            k = bad[0]
-            summary = explain(
-                0, f"target {_fmt_list(T_bad[0])}" + (f" (index {k})" if not single else "")
-            )
+        bad = np.flatnonzero(code)
+        failures = _Failures(
+            rows=bad,
+            codes=code[bad],
+            T=T[bad],
+            r=r[bad] if isinstance(r, np.ndarray) else np.full(len(bad), r),
+            q=q[bad] if objective == "linearized" else None,
+            q0_text=_fmt(q0) if bad.size else "",  # 17 digits per entry: only for a message
+            limits_text=_fmt(limits) if bad.size else "",
+            annulus_text=f"the workspace annulus [{rmin:.17g}, {rmax:.17g}]" if bad.size else "",
+            cond=cond,
+        )
+        if bad.size:
+            k = int(bad[0])
+            where = f"target {_fmt(T[k])}" + ("" if single else f" (index {k})")
+            summary = failures.explain(0, where)
+        if single:
+            message[0] = failures.explain(0, f"target {_fmt(T[0])}") if bad.size else ""
+        else:
+            deferred = messages.Deferred(partial(failures.messages, batch_shape))
 
     failed = code != 0
     keep_q = ~failed
@@ -816,7 +868,7 @@ def _ik_checked(
         branch=branch.reshape(batch_shape),
         success=success.reshape(batch_shape),
         status=_STATUS_OBJECTS[code].reshape(batch_shape),
-        message=message.reshape(batch_shape),
+        message=message.reshape(batch_shape) if deferred is None else deferred,  # type: ignore[arg-type]
         summary=summary,
         target=T.reshape((*batch_shape, 2)),
         q0=q0,

@@ -47,7 +47,11 @@ few 1e-15; the n = 4 cases move q by up to 4.8e-10 rad, the former SLSQP answers
 fail/15 settles ok where the former integrator hit its cap on event rounds at a stop), and after
 issue 10 (messages only: a failed target's nonpositive_rest_length / unstable_configuration
 message goes on with whether a feasible configuration exists, "; a feasible configuration
-exists (objective ...)" or "; no feasible configuration either: ..."; no number changes); the
+exists (objective ...)" or "; no feasible configuration either: ..."; no number changes), and
+after the linearised step eq. (16) was written out elementwise instead of as BLAS matrix
+products, whose rounding depended on the batch size (the ``linearized`` cases of ``solve`` and
+``ik``: q at most 3.6e-14 absolute, 3.7e-15 relative; the landing point 1.3e-13; their messages'
+digits accordingly); the
 versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
 for the same machine and library versions.
 
