@@ -393,3 +393,58 @@ def test_statuses_unreachable_and_joint_limits():
         for name in EXACT:
             res = rd.ik(arm, T, q0, name)
             assert res.status == "joint_limits" and np.all(np.isnan(res.q))
+
+
+def _tie_abandoned_starts(arm, T, q0, name):
+    """Starts the tie rule (``_chain_ik.TIE_DIST``) abandons: the start run with both rules
+    against the best earlier certified point stops sooner than with the estimate rule alone
+    (``_run_start``, the tie rule off), replaying the solver's order of starts."""
+    from dualtriangle import _chain_ik as ck
+
+    code = ck.OBJECTIVE_CODES[name]
+    l, b0, qmax, lim = rd._chain_arrays(arm)
+    q0c = np.ascontiguousarray(q0, dtype=float)
+    starts = np.empty((ck.N_STARTS, arm.n))
+    valid = np.empty(ck.N_STARTS, dtype=bool)
+    q = np.empty(arm.n)
+    q_tie = np.empty(arm.n)
+    abandoned = 0
+    for target in np.atleast_2d(T) / arm.length_scale:
+        ck.target_starts(code, l, b0, qmax, q0c, target, starts, valid)
+        best, q_best = np.inf, np.empty(0)
+        for k in np.flatnonzero(valid):
+            args = (code, l, b0, qmax, lim, q0c, target, starts[k], rd.REACH_TOL)
+            ok, f, nit = ck._run_start(*args, q, best)
+            nit_tie = ck._run_start_near(*args, q_tie, best, q_best)[2]
+            abandoned += nit_tie < nit
+            if ok and (best == np.inf or ck.better(f, best)):
+                best, q_best = f, q.copy()
+    return abandoned
+
+
+def test_starts_abandoned_as_ties_never_change_the_answer():
+    # the second rule (TIE_EPS, TIE_DIST): a start whose late path comes within TIE_DIST of
+    # the best earlier optimum is abandoned as a tie. Against the exhaustive answer (the
+    # progress path: every start to the end, neither rule) bit for bit on a seeded sample in
+    # which many starts are abandoned that way, and on the targets of
+    # test_far_targets_match_the_independent_reference_n4_to_n6 (n = 4, 5) against the
+    # independent dense-scan reference
+    abandoned = 0
+    cases = [(n, far_targets(Manipulator.symmetric(n), q0_for(n), 5, seed=n)) for n in (4, 5)]
+    for n, count in ((4, 8), (7, 8), (10, 6)):
+        cases.append((n, far_targets(Manipulator.symmetric(n), q0_for(n), count, seed=300 + n)))
+    for j, (n, T) in enumerate(cases):
+        arm = Manipulator.symmetric(n)
+        q0 = q0_for(n)
+        for name in EXACT:
+            fast = rd.ik(arm, T, q0, name)
+            full = rd.ik(arm, T, q0, name, progress=lambda i, m, nit: None)
+            np.testing.assert_array_equal(fast.q, full.q)
+            np.testing.assert_array_equal(fast.objective_value, full.objective_value)
+            tied = _tie_abandoned_starts(arm, T, q0, name)
+            abandoned += tied
+            if j < 2 and tied:
+                for i in range(len(T)):
+                    ref = reference(arm, T[i], q0, name)
+                    assert fast.objective_value[i] <= ref + 1e-9 * (1 + ref)
+    assert abandoned >= 50

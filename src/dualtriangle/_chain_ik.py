@@ -99,6 +99,18 @@ ID_TOL_BOUND = 1e-3
 #: 0.1), where a converged stage can still be 0.6 b from T.
 PRUNE_EPS = 0.02
 PRUNE_SAFETY = 3.0
+#: Second rule of solve_target: a start is also abandoned at the end of a converged stage with
+#: eps <= TIE_EPS (from the third stage, eps = 2.8e-3, on) when its point lies within TIE_DIST
+#: (rad, max norm) of the best certified optimum of the earlier starts: its path is then
+#: estimated to end at that optimum, a tie, which goes to the earlier start, so it cannot
+#: change the answer. Why: near a strict local optimum the central path approaches it as eps
+#: falls; measured over 3,600 far targets (n = 4-100, every objective, every start against
+#: the best earlier one), the starts that go on to end strictly better were never closer than
+#: 0.17 rad to the incumbent at these stages (closest at n = 30, min-norm), while most tying
+#: starts come within 1e-2 rad. An estimate, not a bound (the problem is not convex):
+#: TIE_DIST keeps a factor of about 3.4 from the closest better start measured.
+TIE_EPS = 3e-3
+TIE_DIST = 0.05
 #: Log terms per joint of F_eps per objective (min-norm: the two bounds; sum-abs: the bounds
 #: and the two of ``|d| <= z``; max-abs: the bounds and the two of ``|d| <= t``).
 BARRIER_TERMS = (2, 4, 4)
@@ -517,12 +529,22 @@ def _lower_estimate(obj, q, q0, mu1, mu2, c1, c2, eps):
 
 
 @kernel
-def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent):
+def _near(q, q_best, dist):
+    """``max_i |q_i - q_best_i| <= dist``."""
+    for i in range(q.shape[0]):
+        if not abs(q[i] - q_best[i]) <= dist:
+            return False
+    return True
+
+
+@kernel
+def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best):
     """Interior-point path from q (strictly inside), eps from eps_start to eps_end. Updates q
     in place; returns (t, mu1, mu2, eps, iterations, pruned): pruned when a converged stage
     with eps <= PRUNE_EPS gave a lower estimate (:func:`_lower_estimate`) above
-    ``incumbent`` (the best objective found by earlier starts; inf: never), at which point
-    the path stops."""
+    ``incumbent`` (the best objective found by earlier starts; inf: never), or when one
+    with eps <= TIE_EPS ended within TIE_DIST of ``q_best`` (the incumbent's point, length
+    n; length 0: never), at which point the path stops."""
     n = q.shape[0]
     tx = np.empty(n)
     ty = np.empty(n)
@@ -580,6 +602,14 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent)
                 converged
                 and eps <= PRUNE_EPS
                 and _lower_estimate(obj, q, q0, mu1, mu2, c1, c2, eps) > incumbent
+            ):
+                return t, mu1, mu2, eps, it, True
+            if (
+                converged
+                and eps <= TIE_EPS
+                and incumbent < np.inf
+                and q_best.shape[0] == n
+                and _near(q, q_best, TIE_DIST)
             ):
                 return t, mu1, mu2, eps, it, True
             if eps <= eps_end:
@@ -977,7 +1007,15 @@ def run_start(obj, l, b0, qmax, lim, q0, T, start, tol_c, q):
 @kernel
 def _run_start(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent):
     """:func:`run_start`, abandoned (returns not certified) when its path's lower estimate
-    exceeds ``incumbent`` (see PRUNE_SAFETY; inf: run to the end)."""
+    exceeds ``incumbent`` (see PRUNE_SAFETY; inf: run to the end); the tie rule (TIE_DIST)
+    off."""
+    return _run_start_near(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent, q[:0])
+
+
+@kernel
+def _run_start_near(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent, q_best):
+    """:func:`_run_start`, also abandoned when a late stage of its path comes within TIE_DIST
+    of ``q_best``, the point of ``incumbent`` (see TIE_EPS; length 0: the rule off)."""
     n = q.shape[0]
     t = 0.0
     for i in range(n):
@@ -987,7 +1025,7 @@ def _run_start(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent):
     # the finish certifies its point, so it is tried even where the path stopped early
     # (rounding can stall the merit function near EPS_END)
     t, mu1, mu2, _eps, it, pruned = _barrier_phase(
-        obj, l, b0, qmax, q0, T, q, t, EPS_START, EPS_END[obj], incumbent
+        obj, l, b0, qmax, q0, T, q, t, EPS_START, EPS_END[obj], incumbent, q_best
     )
     if pruned:
         return False, objective(obj, q, q0), it
@@ -1272,8 +1310,11 @@ def solve_target(obj, l, b0, qmax, lim, q0, T, tol_c, q_out):
     for k in range(N_STARTS):
         if not valid[k]:
             continue
-        # a start whose path is estimated to end above the best so far is abandoned early
-        ok, f, _nit = _run_start(obj, l, b0, qmax, lim, q0, T, starts[k], tol_c, q, best)
+        # a start whose path is estimated to end above the best so far, or at the best
+        # point so far (q_out, once found), is abandoned early
+        ok, f, _nit = _run_start_near(
+            obj, l, b0, qmax, lim, q0, T, starts[k], tol_c, q, best, q_out if found else q[:0]
+        )
         if ok and (not found or better(f, best)):
             found = True
             best = f
