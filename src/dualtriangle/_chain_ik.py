@@ -41,10 +41,12 @@ with joint 1 aiming at T; the last two joints from the two-link closed form (eq.
 elbows. Slots the scan leaves empty (long chains) get aimed uniform bends. The best
 admissible certified optimum wins (ties within 1e-12 (1 + f) go to the earlier start).
 :func:`solve_target` (and so the batch) abandons a start early when a converged stage of its
-path estimates that it ends above the best earlier start (PRUNE_SAFETY says how and why);
-:func:`run_start` runs a start to the end. The rule only skips work: where it holds, a start
+path estimates that it ends above the best earlier start (PRUNE_SAFETY says how and why), or,
+late on the path, when it lies within TIE_DIST of the best earlier start's optimum, so that
+it is estimated to end there in a tie, which the earlier start wins (TIE_EPS);
+:func:`run_start` runs a start to the end. The rules only skip work: where they hold, a start
 abandoned would not have won, so the answer is that of all starts run to the end (measured
-bit for bit; not a proof: the estimate is a local one).
+bit for bit; not a proof: the estimates are local ones).
 
 Everything works in units of b (lengths divided by ``arm.length_scale``) on float64 arrays.
 """
@@ -104,11 +106,12 @@ PRUNE_SAFETY = 3.0
 #: (rad, max norm) of the best certified optimum of the earlier starts: its path is then
 #: estimated to end at that optimum, a tie, which goes to the earlier start, so it cannot
 #: change the answer. Why: near a strict local optimum the central path approaches it as eps
-#: falls; measured over 3,600 far targets (n = 4-100, every objective, every start against
-#: the best earlier one), the starts that go on to end strictly better were never closer than
-#: 0.17 rad to the incumbent at these stages (closest at n = 30, min-norm), while most tying
-#: starts come within 1e-2 rad. An estimate, not a bound (the problem is not convex):
-#: TIE_DIST keeps a factor of about 3.4 from the closest better start measured.
+#: falls. Measured on 6,480 far targets (n = 4-10: 300 each, n = 30: 40, n = 100: 20, every
+#: objective; every start run to the end against the best earlier one): of 38,486 later
+#: starts, the 2,851 that end strictly better than the incumbent were never closer than
+#: 0.141 rad to it at these stages (sum-abs, n = 6), while 27,407 of the 27,494 that tie come
+#: within TIE_DIST. An estimate, not a bound (the problem is not convex): TIE_DIST keeps a
+#: factor of 2.8 from the closest better start measured.
 TIE_EPS = 3e-3
 TIE_DIST = 0.05
 #: Log terms per joint of F_eps per objective (min-norm: the two bounds; sum-abs: the bounds
