@@ -372,9 +372,11 @@ def _solve_general(arm, T, q0, objective, tol, progress=None):
     one start after the other, ``progress(j m + k, N m, nit)`` after start k of target j
     (``m = _chain_ik.N_STARTS``, nit its Newton iterations), every start run to the end.
     Without it a start is abandoned once a converged stage estimates that it ends above the
-    best earlier start (``_chain_ik.PRUNE_SAFETY``; docs/conventions.md, "Solver guarantees");
-    the answers are still equal bit for bit (tested:
-    ``test_abandoned_starts_never_change_the_answer``).
+    best earlier start (``_chain_ik.PRUNE_SAFETY``) or ties with it (its point within
+    ``_chain_ik.TIE_DIST`` of the best earlier optimum; docs/conventions.md, "Solver
+    guarantees"); the answers are still equal bit for bit (tested:
+    ``test_abandoned_starts_never_change_the_answer``,
+    ``test_starts_abandoned_as_ties_never_change_the_answer``).
     """
     from . import _chain_ik as ck
 
