@@ -138,6 +138,13 @@ _H_START = 1e-2
 #: pull at rounding level, as at an equilibrium right at the stop, would chatter).
 _RELEASE_FRACTION = 0.1
 _EPS = 2.220446049250313e-16
+#: Jacobi rotations with ``_SMALL_ANGLE <= |theta| < _SMALL_ANGLE_END`` (theta the cotangent of
+#: twice the angle) take a shortcut that gives the general formulas' bits (:func:`_jacobi`):
+#: from 2^27 on, ``theta^2 >= 2^54`` absorbs the 1 added to it (half its ulp is >= 2) and
+#: ``sqrt(fl(theta^2)) = |theta|`` exactly (IEEE binary, round to nearest); below 2^511
+#: ``theta^2`` does not overflow (where it does, the general formulas give tan = 0).
+_SMALL_ANGLE = 2.0**27
+_SMALL_ANGLE_END = 2.0**511
 
 
 @kernel
@@ -274,19 +281,18 @@ def _polish(table, rest, fx, fy, lim, q, held, g_abs, require_convex, g, H):
     Each step must be short (``_NEWTON_MAX_STEP``, 2-norm), keep the free joints inside the
     limits and reduce the free gradient; with ``require_convex`` the free Hessian must be
     positive definite at every iterate (the polish then converges to the minimum of the basin
-    the flow is in). Iterates until the gradient stops decreasing (rounding level). On return
-    g and H hold the gradient and Hessian at q. Returns (iterations, converged to g_abs).
+    the flow is in). Iterates until the gradient stops decreasing (rounding level). g and H
+    hold the gradient and Hessian at q on entry (the caller has them: not evaluated again) and
+    on return. Returns (iterations, converged to g_abs).
     """
     n = q.shape[0]
     idx = np.empty(n, dtype=np.int64)
     m = _free_indices(held, idx)
-    L = np.empty((n, n))
-    b = np.empty(n)
-    dq = np.empty(n)
-    q_new = np.empty(n)
-    g_new = np.empty(n)
-    H_new = np.empty((n, n))
-    chain_gradient_hessian(table, q, rest, fx, fy, g, H)
+    # the work arrays in two blocks (an allocation costs ~50 ns, a few percent of a release)
+    vectors = np.empty((4, n))
+    b, dq, q_new, g_new = vectors[0], vectors[1], vectors[2], vectors[3]
+    matrices = np.empty((2, n, n))
+    L, H_new = matrices[0], matrices[1]
     gn = _free_norm(g, idx, m)
     it = 0
     while it < _MAX_NEWTON and m > 0:
@@ -336,8 +342,8 @@ def _finish(table, rest, fx, fy, lim, q, held, side, g_abs, g, H):
 
     Held with a force below the tolerance (an equilibrium at the stop, or just inside it: a
     limit point of the redundancy resolution, 1e-14 rad inside): a Newton polish over every
-    joint finds it if it lies inside the limits; q, g and H (the gradient and Hessian at q)
-    are then updated together. Returns (status, Newton iterations).
+    joint finds it if it lies inside the limits; q, g and H (the gradient and Hessian at q, on
+    entry too) are then updated together. Returns (status, Newton iterations).
     """
     n = q.shape[0]
     any_held = False
@@ -353,8 +359,8 @@ def _finish(table, rest, fx, fy, lim, q, held, side, g_abs, g, H):
         return AT_STOP, 0
     q_p = q.copy()
     none_held = np.zeros(n, dtype=np.bool_)
-    g_p = np.empty(n)
-    H_p = np.empty((n, n))
+    g_p = g.copy()
+    H_p = H.copy()
     it, ok = _polish(table, rest, fx, fy, lim, q_p, none_held, g_abs, False, g_p, H_p)
     inside = True
     for i in range(n):
@@ -393,21 +399,37 @@ def _jacobi(H, idx, m, A, lam, V):
                 apr = A[p, r]
                 if apr == 0.0:
                     continue
-                theta = (A[r, r] - A[p, p]) / (2.0 * apr)
+                app = A[p, p]
+                arr = A[r, r]
+                theta = (arr - app) / (2.0 * apr)
                 sign = 1.0 if theta >= 0.0 else -1.0
-                tan = sign / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                cos = 1.0 / math.sqrt(tan * tan + 1.0)
-                sin = tan * cos
+                a = abs(theta)
+                if _SMALL_ANGLE <= a < _SMALL_ANGLE_END:
+                    # the general formulas' own bits, without their two square roots: here
+                    # theta^2 + 1 rounds to theta^2, whose square root is |theta| exactly,
+                    # and tan^2 + 1 (tan^2 <= 2^-56) rounds to 1 (most of the last sweep)
+                    tan = sign / (a + a)
+                    cos = 1.0
+                    sin = tan
+                else:
+                    tan = sign / (a + math.sqrt(theta * theta + 1.0))
+                    cos = 1.0 / math.sqrt(tan * tan + 1.0)
+                    sin = tan * cos
+                # A <- J^T A J, entry by entry: A stays exactly symmetric (both triangles get
+                # the same products), so each pair is computed once
                 for k in range(m):
-                    akp = A[k, p]
-                    akr = A[k, r]
-                    A[k, p] = cos * akp - sin * akr
-                    A[k, r] = sin * akp + cos * akr
-                for k in range(m):
-                    apk = A[p, k]
-                    ark = A[r, k]
-                    A[p, k] = cos * apk - sin * ark
-                    A[r, k] = sin * apk + cos * ark
+                    if k != p and k != r:
+                        akp = A[k, p]
+                        akr = A[k, r]
+                        A[k, p] = A[p, k] = cos * akp - sin * akr
+                        A[k, r] = A[r, k] = sin * akp + cos * akr
+                # the (p, r) block: A J (columns p, r), then J^T of that (rows p, r)
+                bpp = cos * app - sin * apr
+                bpr = sin * app + cos * apr
+                brp = cos * apr - sin * arr
+                brr = sin * apr + cos * arr
+                A[p, p] = cos * bpp - sin * brp
+                A[r, r] = sin * bpr + cos * brr
                 A[p, r] = 0.0  # what the rotation makes of it, exactly
                 A[r, p] = 0.0
                 for k in range(m):
@@ -420,12 +442,11 @@ def _jacobi(H, idx, m, A, lam, V):
 
 
 @kernel
-def _eigenvalues(H, eig):
-    """The eigenvalues of the whole (n, n) H into eig, ascending (Jacobi, then sorted)."""
+def _eigenvalues(H, eig, A, V):
+    """The eigenvalues of the whole (n, n) H into eig, ascending (Jacobi, then sorted; A and V
+    (n, n) are work)."""
     n = H.shape[0]
     idx = np.arange(n)
-    A = np.empty((n, n))
-    V = np.empty((n, n))
     _jacobi(H, idx, n, A, eig, V)
     for i in range(1, n):  # insertion sort: n is small
         x = eig[i]
@@ -439,19 +460,23 @@ def _eigenvalues(H, eig):
 @kernel
 def _phi(h, lam):
     """``(1 - exp(-h lam)) / lam``: the time integral over [0, h] of the mode's decay
-    (``h`` at lam = 0; grows like exp(h |lam|) for an unstable mode)."""
+    (``h`` at lam = 0; grows like exp(h |lam|) for an unstable mode), and ``expm1(-h lam)``
+    for :func:`_phi3` (NaN where |h lam| < 1e-8: not computed, and not needed there)."""
     x = h * lam
     if abs(x) < 1e-8:
-        return h * (1.0 - 0.5 * x)
-    return -math.expm1(-x) / lam
+        return h * (1.0 - 0.5 * x), math.nan
+    e = math.expm1(-x)
+    return -e / lam, e
 
 
 @kernel
-def _phi3(z):
-    """``(exp(z) - 1 - z - z^2 / 2) / z^3`` (1/6 at z = 0), by its series for small |z|."""
+def _phi3(z, expm1_z):
+    """``(exp(z) - 1 - z - z^2 / 2) / z^3`` (1/6 at z = 0), by its series for small |z|;
+    ``expm1_z`` is ``expm1(z)`` (from :func:`_phi`, the same argument: ``-h lam``), used
+    where |z| >= 0.1."""
     if abs(z) < 0.1:
         return 1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0 + z * (1.0 / 720.0 + z / 5040.0)))
-    return (math.expm1(z) - z - 0.5 * z * z) / (z * z * z)
+    return (expm1_z - z - 0.5 * z * z) / (z * z * z)
 
 
 @kernel
@@ -462,21 +487,25 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
     point on return.
     """
     n = q.shape[0]
-    side = np.zeros(n)
     idx = np.empty(n, dtype=np.int64)
-    g_t = np.empty(n)
-    H_t = np.empty((n, n))
-    L = np.empty((n, n))
-    A = np.empty((n, n))
-    V = np.empty((n, n))
-    lam = np.empty(n)
-    c = np.empty(n)
-    c_r = np.empty(n)
-    ph = np.empty(n)
-    w = np.empty(n)
-    link_cos = np.empty(n)  # work of chain_gradient
-    dq = np.empty(n)
-    q_t = np.empty(n)
+    # the work arrays in two blocks (an allocation costs ~50 ns, a few percent of a release)
+    vectors = np.zeros((11, n))
+    side = vectors[0]  # of a held joint: +1 at its upper stop, -1 at its lower one
+    g_t = vectors[1]  # the gradient at the trial point
+    lam = vectors[2]  # eigenvalues of the free Hessian
+    c = vectors[3]  # modal coordinates of the gradient
+    c_r = vectors[4]  # modal coordinates of the correction
+    ph = vectors[5]  # phi(h, lam_j)
+    em = vectors[6]  # expm1(-h lam_j), shared by phi and phi3
+    w = vectors[7]  # the model's remainder
+    dq = vectors[8]
+    q_t = vectors[9]
+    link_cos = vectors[10]  # work of chain_gradient
+    matrices = np.empty((4, n, n))
+    H_t = matrices[0]  # the Hessian at the trial point
+    L = matrices[1]  # Cholesky factor
+    A = matrices[2]  # Jacobi work
+    V = matrices[3]  # eigenvectors of the free Hessian
     g_release = _RELEASE_FRACTION * g_abs
     nit = 0
     steps = 0
@@ -523,7 +552,7 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
         while steps < _MAX_STEPS:
             steps += 1
             for j in range(m):
-                ph[j] = _phi(h, lam[j])
+                ph[j], em[j] = _phi(h, lam[j])
             big = 0.0
             for i in range(m):
                 s = 0.0
@@ -575,7 +604,7 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
                 s = 0.0
                 for k in range(m):
                     s += V[k, j] * w[k]
-                c_r[j] = 2.0 * h * _phi3(-h * lam[j]) * s
+                c_r[j] = 2.0 * h * _phi3(-h * lam[j], em[j]) * s
             err = 0.0
             for i in range(m):
                 s = 0.0
@@ -632,12 +661,13 @@ def release(table, links, base, rest, fx, fy, q_start, gtol, q, held, eig, grad,
     """
     n = q_start.shape[0]
     lim = np.empty(n)
+    matrices = np.empty((3, n, n))  # one allocation: H, then the work of _eigenvalues
+    H = matrices[0]
     for i in range(n):
         lim[i] = table[i, QH]
         q[i] = q_start[i]
         held[i] = False
     g_abs = max(gtol, _gradient_floor(table, rest, fx, fy))
-    H = np.empty((n, n))
     inside = True
     for i in range(n):
         if not abs(q[i]) < lim[i]:
@@ -660,7 +690,7 @@ def release(table, links, base, rest, fx, fy, q_start, gtol, q, held, eig, grad,
     if not inside:
         chain_gradient_hessian(table, q, rest, fx, fy, grad, H)
     if _all_finite(grad, H):
-        _eigenvalues(H, eig)
+        _eigenvalues(H, eig, matrices[1], matrices[2])
     else:
         eig[:] = math.nan
     phi = 0.0
