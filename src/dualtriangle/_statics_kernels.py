@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from . import segment
-from ._jit import kernel
+from ._jit import inlined_kernel, kernel
 from .manipulator import Manipulator
 
 __all__ = [
@@ -121,7 +121,11 @@ def spring(d, dc, cc):
     return L, g, B, cosd
 
 
-@kernel
+# segment_terms and segment_torque are inlined into their callers: called per segment at every
+# evaluation of the chain (each step of the statics flow), a separate call adjusts the reference
+# count of the table it is passed, measured as ~7 % of a release (_jit.inlined_kernel: the same
+# bits)
+@inlined_kernel
 def segment_terms(table, i, q, r1, r2):
     """``(M, K, dM/dDelta, dK/dDelta)`` of segment ``i`` of ``table`` at angle q, rest r1, r2."""
     qh = table[i, QH]
@@ -138,7 +142,7 @@ def segment_terms(table, i, q, r1, r2):
     return M, K, k1 * g1 + k2 * g2, k2 * B2 - k1 * B1
 
 
-@kernel
+@inlined_kernel
 def segment_torque(table, i, q, r1, r2):
     """``M`` of segment ``i`` of ``table`` at angle q, rest r1, r2: :func:`segment_terms`'s
     first value by the same operations, without the stiffness terms."""
