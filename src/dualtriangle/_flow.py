@@ -327,9 +327,11 @@ def _polish(table, rest, fx, fy, lim, q, held, g_abs, require_convex, g, H):
         if not gn_new < gn:
             break
         it += 1
-        q[:] = q_new
-        g[:] = g_new
-        H[:, :] = H_new
+        for i in range(n):  # element by element: a slice assignment checks shapes
+            q[i] = q_new[i]
+            g[i] = g_new[i]
+            for j in range(n):
+                H[i, j] = H_new[i, j]
         gn = gn_new
         if gn == 0.0:
             break
@@ -637,9 +639,11 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
             # accepted
             nit += 1
             t += h * frac
-            q[:] = q_t
-            g[:] = g_t
-            H[:, :] = H_t
+            for i in range(n):  # element by element: a slice assignment checks shapes
+                q[i] = q_t[i]
+                g[i] = g_t[i]
+                for j in range(n):
+                    H[i, j] = H_t[i, j]
             if hit >= 0:
                 held[hit] = True
                 side[hit] = 1.0 if q[hit] > 0.0 else -1.0
