@@ -97,7 +97,7 @@ import math
 
 import numpy as np
 
-from ._jit import kernel, parallel_kernel, prange
+from ._jit import inlined_kernel, kernel, parallel_kernel, prange
 from ._statics_kernels import CC, K1, K2, LINK, QH, chain_gradient, chain_gradient_hessian
 
 __all__ = [
@@ -377,7 +377,9 @@ def _finish(table, rest, fx, fy, lim, q, held, side, g_abs, g, H):
     return AT_STOP, 0
 
 
-@kernel
+# inlined (into the flow's step and _eigenvalues): a separate call adjusts the reference counts
+# of the three arrays it writes, every step
+@inlined_kernel
 def _jacobi(H, idx, m, A, lam, V):
     """Eigen-decomposition ``H[idx, idx] = V diag(lam) V^T`` (m x m) by cyclic Jacobi
     rotations (A is work): accurate to rounding for the small symmetric matrices of a chain."""
