@@ -6,6 +6,7 @@ the one-by-one answers bit for bit."""
 
 from __future__ import annotations
 
+import math
 import warnings
 from pathlib import Path
 
@@ -254,3 +255,124 @@ def test_threaded_batch_equals_the_serial_one():
     )
     assert _same(big.q[:7], small.q) and _same(big.endpoint[:7], small.endpoint)
     assert list(big.status[:7]) == list(small.status)
+
+
+# --------------------------------------------------------------------------------------
+# the step's eigen-decomposition (_flow._jacobi)
+
+
+def _textbook_jacobi(H):
+    """Cyclic Jacobi as first written: each rotation applied to whole columns, then whole rows
+    of A (A J, then J^T of that), the rotation from the general formulas; plain Python floats."""
+    m = len(H)
+    A = [list(map(float, row)) for row in H]
+    V = [[1.0 if i == j else 0.0 for j in range(m)] for i in range(m)]
+    eps = 2.220446049250313e-16
+    for _sweep in range(64):
+        off = 0.0
+        diag = 0.0
+        for i in range(m):
+            diag += A[i][i] * A[i][i]
+            for j in range(i + 1, m):
+                off += A[i][j] * A[i][j]
+        if off <= (eps * eps) * diag:
+            break
+        for p in range(m - 1):
+            for r in range(p + 1, m):
+                apr = A[p][r]
+                if apr == 0.0:
+                    continue
+                theta = (A[r][r] - A[p][p]) / (2.0 * apr)
+                sign = 1.0 if theta >= 0.0 else -1.0
+                tan = sign / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                cos = 1.0 / math.sqrt(tan * tan + 1.0)
+                sin = tan * cos
+                for k in range(m):
+                    akp, akr = A[k][p], A[k][r]
+                    A[k][p] = cos * akp - sin * akr
+                    A[k][r] = sin * akp + cos * akr
+                for k in range(m):
+                    apk, ark = A[p][k], A[r][k]
+                    A[p][k] = cos * apk - sin * ark
+                    A[r][k] = sin * apk + cos * ark
+                A[p][r] = A[r][p] = 0.0
+                for k in range(m):
+                    vkp, vkr = V[k][p], V[k][r]
+                    V[k][p] = cos * vkp - sin * vkr
+                    V[k][r] = sin * vkp + cos * vkr
+    return np.array([A[i][i] for i in range(m)]), np.array(V)
+
+
+def _symmetric_cases(rng):
+    # random, nearly degenerate (gaps from 1e-3 down to 1e-12, as the chain's Hessians near
+    # the straight pose), diagonal, with exact zeros, and the chain's own Hessians
+    for m in (1, 2, 3, 4, 6):
+        for _ in range(40):
+            X = rng.normal(size=(m, m))
+            yield X + X.T
+            Q, _ = np.linalg.qr(rng.normal(size=(m, m)))
+            w = 1.0 + 10.0 ** rng.uniform(-12, -3) * rng.normal(size=m)
+            S = (Q * w) @ Q.T
+            yield 0.5 * (S + S.T)  # exactly symmetric, as every Hessian the flow decomposes
+        yield np.diag(rng.normal(size=m))
+        Z = rng.normal(size=(m, m))
+        Z = Z + Z.T
+        Z[0, :] = Z[:, 0] = 0.0
+        yield Z
+    table = sk.segment_table(ARMS["paper"])
+    for _ in range(40):
+        g, H = np.empty(3), np.empty((3, 3))
+        q = rng.uniform(-0.6, 0.6, 3) * ARMS["paper"].joint_limits
+        sk.chain_gradient_hessian(table, q, rng.uniform(0.5, 1.0, (3, 2)), 0.1, -0.2, g, H)
+        yield H
+
+
+def test_jacobi_has_the_bits_of_the_textbook_rotations_and_lapacks_eigenvalues():
+    # _jacobi updates one triangle of A per rotation (for an exactly symmetric matrix, as the
+    # chain's Hessians are) and takes a shortcut where the square roots round away: the same
+    # bits as the whole-matrix update with the general formulas (plain Python floats), and the
+    # decomposition accurate to rounding against LAPACK
+    from dualtriangle import _flow
+
+    rng = np.random.default_rng(11)
+    for H in _symmetric_cases(rng):
+        assert np.array_equal(H, H.T)  # exactly: the one-triangle update relies on it
+        m = len(H)
+        idx = np.arange(m)
+        A, V, lam = np.empty((m, m)), np.empty((m, m)), np.empty(m)
+        _flow._jacobi(H, idx, m, A, lam, V)
+        lam_ref, V_ref = _textbook_jacobi(H)
+        assert np.array_equal(lam, lam_ref) and np.array_equal(V, V_ref)
+        size = max(np.max(np.abs(H)), 1e-300)
+        assert np.max(np.abs(np.sort(lam) - np.linalg.eigvalsh(H))) <= 1e-14 * size
+        assert np.max(np.abs(V.T @ V - np.eye(m))) <= 1e-14
+        assert np.max(np.abs((V * lam) @ V.T - H)) <= 1e-14 * size
+    # the free joints only (a held joint left out): the decomposition of H[idx, idx]
+    X = rng.normal(size=(4, 4))
+    H = X + X.T
+    idx = np.array([0, 2, 3, -1])
+    A, V, lam = np.empty((4, 4)), np.empty((4, 4)), np.empty(4)
+    _flow._jacobi(H, idx, 3, A, lam, V)
+    lam_ref, V_ref = _textbook_jacobi(H[np.ix_([0, 2, 3], [0, 2, 3])])
+    assert np.array_equal(lam[:3], lam_ref) and np.array_equal(V[:3, :3], V_ref)
+
+
+def test_jacobi_shortcut_range_gives_the_general_formulas_bits():
+    # from |theta| = 2^27 on theta^2 + 1 rounds to theta^2, whose square root is |theta|, and
+    # tan^2 + 1 rounds to 1: the general formulas give (sign / (2 |theta|), 1, tan) exactly;
+    # from 2^512 on theta^2 overflows and they give tan = 0, so the shortcut stops before
+    from dualtriangle import _flow
+
+    lo, hi = _flow._SMALL_ANGLE, _flow._SMALL_ANGLE_END
+    rng = np.random.default_rng(5)
+    thetas = [lo, math.nextafter(lo, math.inf), math.nextafter(hi, 0.0)]
+    thetas += list(2.0 ** rng.uniform(27.0, 511.0, 20000))
+    for t in thetas:
+        for theta in (t, -t):
+            sign = 1.0 if theta >= 0.0 else -1.0
+            a = abs(theta)
+            tan = sign / (a + math.sqrt(theta * theta + 1.0))
+            cos = 1.0 / math.sqrt(tan * tan + 1.0)
+            assert (tan, cos, tan * cos) == (sign / (a + a), 1.0, sign / (a + a))
+    theta = 2.0**512
+    assert 1.0 / (theta + math.sqrt(theta * theta + 1.0)) == 0.0 != 1.0 / (theta + theta)

@@ -382,7 +382,13 @@ def _finish(table, rest, fx, fy, lim, q, held, side, g_abs, g, H):
 @inlined_kernel
 def _jacobi(H, idx, m, A, lam, V):
     """Eigen-decomposition ``H[idx, idx] = V diag(lam) V^T`` (m x m) by cyclic Jacobi
-    rotations (A is work): accurate to rounding for the small symmetric matrices of a chain."""
+    rotations (A is work): accurate to rounding for the small symmetric matrices of a chain.
+
+    H must be exactly symmetric (the chain's Hessians are: both triangles are written with the
+    same number): a rotation then keeps A exactly symmetric, so each entry pair is computed
+    once, with the bits of the whole-matrix update ``A J``, then ``J^T (A J)``
+    (tests/test_flow.py checks them against that update written out in plain Python).
+    """
     for i in range(m):
         for j in range(m):
             A[i, j] = H[idx[i], idx[j]]
