@@ -62,15 +62,20 @@ the two-segment chain); tests/test_flow.py checks 1e-3 .. 1e-5 rad against the r
 
 What a step costs
 -----------------
-One eigen-decomposition of the free Hessian (:func:`_jacobi`: a chain of dependent divisions
-and square roots, about a third of a step's time), the gradient alone at the
+One eigen-decomposition of the free Hessian (:func:`_jacobi`), the gradient alone at the
 exponential-Euler point (:func:`_statics_kernels.chain_gradient`, the same operations and bits
 as the full evaluation's gradient: the remainder needs nothing else) and the gradient and
-Hessian at the corrected point (the next step's model). The paper arm's releases of issue 9's
-benchmark take about 25 accepted steps (almost no refused ones) and 2-3 Newton iterations;
-the step count is set by ``_STEP_TOL`` (measured, with the trust region only where the free
-Hessian is not positive definite: ~15 steps at 1e-4, ~9-12 at 1e-3), which the regression
-fixtures (nit and every bit of q) fix as it is.
+Hessian at the corrected point (the next step's model); a refused step reuses the
+decomposition. The paper arm's releases of issue 9's benchmark take about 25 accepted steps
+(0.3 refused ones, all by the trust region, which cost no evaluation) and 2-3 Newton
+iterations; the step count is set by ``_STEP_TOL`` (measured, with the trust region only where
+the free Hessian is not positive definite: ~15 steps at 1e-4, ~9-12 at 1e-3), which the
+regression fixtures (nit and every bit of q) fix as it is. Measured (perf, 10k releases of the
+benchmark, ~0.8 us per step): the decomposition ~37 % of a release, three sweeps of three
+rotations each, every rotation a dependent chain of three divisions and two square roots
+(latency-bound, ~125 cycles; the last sweep's rotations, whose square roots round away, take
+the shortcut of ``_SMALL_ANGLE``); libm's sin / cos of the two evaluations ~24 %; reference
+counts of the arrays passed to the evaluations ~9 %.
 
 End of a release (the semantics of ``statics.simulate``)
 ---------------------------------------------------------

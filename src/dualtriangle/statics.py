@@ -12,8 +12,9 @@ release: the end of the overdamped gradient flow
 units. The flow only ever goes downhill along the steepest-descent path, so it stays in the
 basin of attraction of the start point: unlike a global or line-search minimiser, it cannot
 jump over an energy barrier into another equilibrium. It is integrated by the compiled flow of
-:mod:`dualtriangle._flow` (linearly implicit Euler steps whose size is bounded so that a step
-cannot cross into another basin: its docstring gives the argument) until the chain has settled
+:mod:`dualtriangle._flow` (exponential-Euler steps, the exact flow of the local quadratic
+model, with a third-order correction whose size bounds the step's error, so that a step cannot
+cross into another basin: its docstring gives the argument) until the chain has settled
 (the gradient is small and the Hessian positive definite), then polished with safeguarded
 Newton steps (short, each must reduce the gradient, the Hessian positive definite at every
 iterate) to rounding level. A batch of releases (:func:`_simulate_batch`, used by the
