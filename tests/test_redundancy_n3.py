@@ -259,3 +259,66 @@ def test_point_is_the_curve_point_of_its_branch(arm_name):
                     assert error <= 1e-12 * arm.length_scale, (target, s, branch, error)
                     checked += 1
     assert checked > 500
+
+
+def test_compact_keeps_the_ties_in_order():
+    # by hand: with best 1, the tie tolerance is TIE_REL (1 + 1) = 2e-12; rows 0 and 2 are
+    # within it, rows 1 and 3 beyond; the kept rows move to the front in their order
+    f = [1.0, 5.0, 1.0 + 1e-12, 1.0 + 3e-12]
+    cand = np.array([[0.1 * i, 0.2 * i, 0.3 * i, fi] for i, fi in enumerate(f)])
+    kept = _n3._compact(cand, 4, 1.0)
+    assert kept == 2
+    np.testing.assert_array_equal(cand[0], [0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(cand[1], [0.2, 0.4, 0.6, 1.0 + 1e-12])
+
+
+@pytest.mark.parametrize("name", EXACT)
+def test_candidate_buffer_overflow_gives_the_same_optimum(name):
+    # a candidate buffer too small for a target's candidates overflows and the target is
+    # solved again with bigger ones (_n3._solve_overflowed): buffers of 0, 1 and 2 rows give
+    # the answer of the default buffer bit for bit, and that answer is never worse than a
+    # dense scan of q1 with the closed form (eq. 7)
+    arm = UNEQUAL
+    T = targets(arm, 40, seed=41)
+    q0 = q0_for(arm, seed=12)
+    code = _n3.OBJECTIVE_CODES[name]
+    G = rd.DEFAULT_GRID_POINTS
+    s_grid = np.linspace(0.0, 1.0, G)
+    m_grid = _n3._sin2_grid(s_grid)
+    links, lim = arm.link_lengths, arm.joint_limits
+    scales = (float(arm.base_offset), float(arm.length_scale), rd.LIMIT_MARGIN)
+
+    def solve(t, rows):
+        pieces, grid, fs, rec, lips, cand = _n3._new_scratch(G)
+        if rows is not None:
+            cand = np.empty((rows, 4))
+        q = np.empty(3)
+        f = _n3._solve_target(
+            t[0], t[1], code, q0, s_grid, m_grid, links, lim, *scales, pieces, grid, fs, rec,
+            lips, cand, q,
+        )  # fmt: skip
+        return q, f
+
+    def overflows(t):
+        # the scan alone with a one-row buffer: a count above 1 says it overflowed
+        pieces, grid, fs, rec, lips, _ = _n3._new_scratch(G)
+        npieces = _n3._pieces(t[0], t[1], links, lim, *scales, pieces)
+        vgrid = _n3._grid_values(code, pieces, npieces, m_grid, q0, lim, links, grid)
+        count, _ = _n3._scan_cells(
+            code, pieces, npieces, s_grid, q0, lim, links, rd.LIMIT_MARGIN, grid, vgrid, fs,
+            rec, lips[0], lips[1], np.empty((1, 4)),
+        )  # fmt: skip
+        return count > 1
+
+    assert sum(overflows(t) for t in T) >= len(T) // 2  # the path is exercised
+    best = dense_best(arm, T, q0, 20_000)[name]
+    for i, t in enumerate(T):
+        q, f = solve(t, None)
+        for rows in (0, 1, 2):
+            q_small, f_small = solve(t, rows)
+            assert np.array_equal(q_small, q, equal_nan=True)
+            assert np.array_equal(f_small, f, equal_nan=True)
+        if np.isfinite(best[i]):
+            assert f <= best[i] + 1e-12 * (1.0 + best[i])
+            assert np.hypot(*(kin.endpoint(arm, q) - t)) <= 1e-12 * arm.length_scale
+            assert np.all(np.abs(q) < lim)

@@ -98,7 +98,7 @@ _R_DF = _R_F + 15
 _REC = _R_DF + 15
 # Candidate buffer columns.
 _C_Q1, _C_Q2, _C_Q3, _C_F = range(4)
-_CAND_START = 64
+_CAND_START = 128
 # Rows of the candidate-function scratch: the classification of every function on the cell
 # being scanned (row _F_STATE); q at the ends of the bracket :func:`_itp` returns (rows
 # _F_END_A, _F_END_B: q1, q2, q3 and in column _F_KNOWN 1.0 where the end was evaluated, 0.0
@@ -456,39 +456,46 @@ def _itp(obj, k, deriv, pc, bsign, a, b, ya, yb, eps, q0, limits, links, limit_m
             return a, b, j
 
 
+@kernel
+def _compact(cand, count, vbest):
+    """Drop from the candidate buffer what the best ``vbest`` excludes, in place, keeping the
+    order; returns the new count. A candidate dropped here is beyond the tie tolerance of a
+    best value >= the final one, so beyond that of the final one too."""
+    lim = vbest + _tie_tol(vbest)
+    kept = 0
+    for i in range(count):
+        if cand[i, _C_F] <= lim:
+            for c in range(4):
+                cand[kept, c] = cand[i, c]
+            kept += 1
+    return kept
+
+
 @_inlined
 def _push(cand, count, vbest, q1, q2, q3, f):
     """Keep candidate (q, f) if it can still be within the tie tolerance of the optimum.
 
     The best value only decreases and the tolerance with it, so a candidate beyond the
-    tolerance of the current best is beyond that of the final best. Returns the (possibly
-    reallocated) buffer, its count and the new best.
+    tolerance of the current best is beyond that of the final best. A full buffer is compacted
+    (:func:`_compact`); where that leaves no room the buffer has overflowed: the count returned
+    is then ``cand.shape[0] + 1`` (and stays so), and :func:`_solve_target` solves the target
+    again with a bigger buffer. (The buffer is never reallocated here: an array reassigned in
+    the scan's loops makes numba keep reference counts of it, atomic operations, on every
+    iteration.) Returns the new count and the new best.
     """
     if not f <= vbest + _tie_tol(vbest):
-        return cand, count, vbest
+        return count, vbest
     if f < vbest:
         vbest = f
     if count == cand.shape[0]:
-        # drop what the new best excludes (keeping the order); grow if that is not enough
-        lim = vbest + _tie_tol(vbest)
-        kept = 0
-        for i in range(count):
-            if cand[i, _C_F] <= lim:
-                for c in range(4):
-                    cand[kept, c] = cand[i, c]
-                kept += 1
-        count = kept
-        if count == cand.shape[0]:
-            bigger = np.empty((2 * count, 4))
-            for i in range(count):
-                for c in range(4):
-                    bigger[i, c] = cand[i, c]
-            cand = bigger
+        count = _compact(cand, count, vbest)
+    if count >= cand.shape[0]:
+        return cand.shape[0] + 1, vbest
     cand[count, _C_Q1] = q1
     cand[count, _C_Q2] = q2
     cand[count, _C_Q3] = q3
     cand[count, _C_F] = f
-    return cand, count + 1, vbest
+    return count + 1, vbest
 
 
 @_inlined
@@ -503,17 +510,19 @@ def _objective(obj, dq1, dq2, dq3):
 
 @_inlined
 def _push_q(obj, cand, count, vbest, q1, q2, q3, q0, limits):
-    """The curve point q as a candidate, if admissible (``|q_i| < q_lim_i``)."""
+    """The curve point q as a candidate, if admissible (``|q_i| < q_lim_i``); returns
+    :func:`_push`'s count and best."""
     if abs(q1) < limits[0] and abs(q2) < limits[1] and abs(q3) < limits[2]:
         f = _objective(obj, q1 - q0[0], q2 - q0[1], q3 - q0[2])
         return _push(cand, count, vbest, q1, q2, q3, f)
-    return cand, count, vbest
+    return count, vbest
 
 
 @_inlined
 def _push_end(obj, cand, count, vbest, pc, s, bsign, q0, limits, links, fs, row):
     """The end s of an ITP bracket as a candidate: its q from row ``row`` of ``fs`` where
-    :func:`_itp` evaluated it (the same :func:`_point` call), else evaluated here."""
+    :func:`_itp` evaluated it (the same :func:`_point` call), else evaluated here; returns
+    :func:`_push`'s count and best."""
     if fs[row, _F_KNOWN] == 1.0:
         q1 = fs[row, 0]
         q2 = fs[row, 1]
@@ -527,15 +536,19 @@ def _push_end(obj, cand, count, vbest, pc, s, bsign, q0, limits, links, fs, row)
 def _refine_and_push(
     obj, k, pc, bsign, lo, hi, ylo, yhi, q0, limits, links, limit_margin, fs, cand, count, vbest
 ):
-    """Refine the bracket [lo, hi] of function k; both ends of the result are candidates."""
+    """Refine the bracket [lo, hi] of function k; both ends of the result are candidates
+    (:func:`_push`: returns the new count and best)."""
     ra, rb, _ = _itp(
         obj, k, False, pc, bsign, lo, hi, ylo, yhi, S_RESOLUTION, q0, limits, links,
         limit_margin, fs,
     )  # fmt: skip
-    cand, count, vbest = _push_end(
+    count, vbest = _push_end(
         obj, cand, count, vbest, pc, ra, bsign, q0, limits, links, fs, _F_END_A
     )
-    return _push_end(obj, cand, count, vbest, pc, rb, bsign, q0, limits, links, fs, _F_END_B)
+    count, vbest = _push_end(
+        obj, cand, count, vbest, pc, rb, bsign, q0, limits, links, fs, _F_END_B
+    )
+    return count, vbest
 
 
 @kernel
@@ -787,52 +800,70 @@ def _no_root(ya, yb, lip, arc):
 
 
 @_inlined
-def _classify(obj, k, nf, rec, ia, ib, q0, LF, LG, arc):
-    """NO_ROOT, MONOTONE (at most one root, a sign change brackets it) or UNDECIDED for
-    candidate function k between records ia and ib (see :func:`_lipschitz_constants`)."""
-    Fa = rec[ia, _R_F + k]
-    Fb = rec[ib, _R_F + k]
-    lip_F = LF[k]
-    lip_G = LG[k]
-    if obj == MIN_NORM and k == 0:
-        # the bounds of :func:`_lipschitz_constants` with |dq_i|, |t_i|, |d_i| bounded on the
-        # segment: a function with Lipschitz constant R changes by at most R arc along it, so
-        # its absolute value is at most (|y(a)| + |y(b)| + R arc) / 2
-        t_norm2 = 0.0
-        d_norm2 = 0.0
-        lip_F = 0.0
-        lip_G = 0.0
-        for i in range(3):
-            R = LF[4 + i]
-            RD = LG[4 + i]
-            dq = 0.5 * (abs(rec[ia, _R_Q1 + i] - q0[i]) + abs(rec[ib, _R_Q1 + i] - q0[i]) + arc)
-            t = 0.5 * (abs(rec[ia, _R_DF + _MN_T + i]) + abs(rec[ib, _R_DF + _MN_T + i]) + R * arc)
-            d = 0.5 * (
-                abs(rec[ia, _R_DF + _MN_T + 3 + i]) + abs(rec[ib, _R_DF + _MN_T + 3 + i]) + RD * arc
-            )
-            t_norm2 += t * t
-            d_norm2 += d * d
-            lip_F += dq * R
-            lip_G += 2.0 * t * R + dq * RD
-        lip_F = min(lip_F + math.sqrt(t_norm2), LF[k])
-        lip_G = min(lip_G + math.sqrt(d_norm2), LG[k])
+def _local_bounds(rec, ia, ib, i, q0i, R, RD, arc):
+    """Bounds on |dq_i|, |t_i| and |d_i| on the segment between records ia and ib (length <=
+    arc; R and RD the Lipschitz constants of t_i and d_i), for :func:`_min_norm_lipschitz`."""
+    dq = 0.5 * (abs(rec[ia, _R_Q1 + i] - q0i) + abs(rec[ib, _R_Q1 + i] - q0i) + arc)
+    t = 0.5 * (abs(rec[ia, _R_DF + _MN_T + i]) + abs(rec[ib, _R_DF + _MN_T + i]) + R * arc)
+    d = 0.5 * (abs(rec[ia, _R_DF + _MN_T + 3 + i]) + abs(rec[ib, _R_DF + _MN_T + 3 + i]) + RD * arc)
+    return dq, t, d
+
+
+@_inlined
+def _min_norm_lipschitz(rec, ia, ib, q0, LF, LG, arc):
+    """Lipschitz constants of min-norm's function 0 (``dq . t``) and of its derivative along
+    the flow on the segment between records ia and ib (length <= arc): the bounds of
+    :func:`_lipschitz_constants` with |dq_i|, |t_i|, |d_i| bounded on the segment (a function
+    with Lipschitz constant R changes by at most R arc along it, so its absolute value is at
+    most (|y(a)| + |y(b)| + R arc) / 2), capped by the global ones ``LF[0]``, ``LG[0]``."""
+    # the three joints written out: a loop here would keep numba's reference counts of the
+    # arrays (atomic operations) inside the cell scan's loop
+    dq1, t1, d1 = _local_bounds(rec, ia, ib, 0, q0[0], LF[4], LG[4], arc)
+    dq2, t2, d2 = _local_bounds(rec, ia, ib, 1, q0[1], LF[5], LG[5], arc)
+    dq3, t3, d3 = _local_bounds(rec, ia, ib, 2, q0[2], LF[6], LG[6], arc)
+    t_norm2 = (0.0 + t1 * t1) + t2 * t2 + t3 * t3
+    d_norm2 = (0.0 + d1 * d1) + d2 * d2 + d3 * d3
+    lip_F = (0.0 + dq1 * LF[4]) + dq2 * LF[5] + dq3 * LF[6]
+    g1 = 2.0 * t1 * LF[4] + dq1 * LG[4]
+    g2 = 2.0 * t2 * LF[5] + dq2 * LG[5]
+    g3 = 2.0 * t3 * LF[6] + dq3 * LG[6]
+    lip_G = ((0.0 + g1) + g2) + g3
+    return min(lip_F + math.sqrt(t_norm2), LF[0]), min(lip_G + math.sqrt(d_norm2), LG[0])
+
+
+@_inlined
+def _classify(Fa, Fb, Ga, Gb, lip_F, lip_G, arc, smooth):
+    """NO_ROOT, MONOTONE (at most one root, a sign change brackets it) or UNDECIDED for a
+    candidate function with values Fa, Fb and derivatives along the flow Ga, Gb at the ends of
+    a segment of length <= arc, Lipschitz constants lip_F (of F) and lip_G (of G, valid where
+    ``smooth``: G continuous on the segment) (see :func:`_lipschitz_constants`). Scalars only:
+    array arguments here would keep numba's reference counts (atomic operations) in the
+    scan's loop over functions."""
     if _no_root(Fa, Fb, lip_F, arc):
         return _NO_ROOT
-    if k >= nf - 3:
-        # |q_i| - L_i: its derivative sign(q_i) t_i is continuous only where q_i keeps its sign
-        i = k - (nf - 3)
-        if not rec[ia, _R_Q1 + i] * rec[ib, _R_Q1 + i] > 0.0:
-            return _UNDECIDED
-    if _no_root(rec[ia, _R_DF + k], rec[ib, _R_DF + k], lip_G, arc):
+    if not smooth:
+        return _UNDECIDED
+    if _no_root(Ga, Gb, lip_G, arc):
         return _MONOTONE
     return _UNDECIDED
+
+
+@_inlined
+def _smooth(qa_i, qb_i, k, nf):
+    """Whether the derivative along the flow of candidate function k is continuous between two
+    points with joint values qa_i, qb_i of the joint of its limit function: |q_i| - L_i (the
+    last three functions) has derivative sign(q_i) t_i, continuous only where q_i keeps its
+    sign; the others are smooth."""
+    return k < nf - 3 or qa_i * qb_i > 0.0
 
 
 # fmt: off
 @kernel
 def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, grid, vgrid,
                 fs, rec, LF, LG, cand):
-    """Pruning, certified brackets and refinement over every cell; returns the candidates.
+    """Pruning, certified brackets and refinement over every cell: the candidates to ``cand``;
+    returns their count and the best value (a count above ``cand.shape[0]``: the buffer
+    overflowed, see :func:`_push`).
 
     Every grid cell is examined with the proven bounds of :func:`_arc_bound` and
     :func:`_lipschitz_constants`: it is dropped where the objective's Lipschitz lower bound
@@ -868,7 +899,7 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                 q3 = bsign * g[_G_Q3P, j]
                 if (abs(q1) < limits[0] and g[_G_Q3P, j] < limits[2] and abs(q2) < limits[1]
                         and g[row_f, j] <= vnear):
-                    cand, count, vbest = _push(cand, count, vbest, q1, q2, q3, g[row_f, j])
+                    count, vbest = _push(cand, count, vbest, q1, q2, q3, g[row_f, j])
             for j in range(G - 1):
                 # q1 and q3 are monotone on a piece: beyond the limit at both ends is
                 # inadmissible throughout
@@ -922,10 +953,19 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                     cut = (abs(rec[ia, _R_Q2]) + arc >= math.pi
                            or abs(rec[ib, _R_Q2]) + arc >= math.pi)
                     undecided = cut
+                    lip_F0 = LF[0]
+                    lip_G0 = LG[0]
+                    if obj == MIN_NORM and not cut:
+                        lip_F0, lip_G0 = _min_norm_lipschitz(rec, ia, ib, q0, LF, LG, arc)
                     if not cut:
                         # the states are kept (row _F_STATE of fs) for the bracket loop below
                         for k in range(nf):
-                            state = _classify(obj, k, nf, rec, ia, ib, q0, LF, LG, arc)
+                            i = max(k - (nf - 3), 0)  # the joint of a limit function
+                            state = _classify(
+                                rec[ia, _R_F + k], rec[ib, _R_F + k], rec[ia, _R_DF + k],
+                                rec[ib, _R_DF + k], lip_F0 if k == 0 else LF[k],
+                                lip_G0 if k == 0 else LG[k], arc,
+                                _smooth(rec[ia, _R_Q1 + i], rec[ib, _R_Q1 + i], k, nf))
                             fs[_F_STATE, k] = state
                             if state == _UNDECIDED:
                                 undecided = True
@@ -939,26 +979,35 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                         sm = 0.5 * (sa + sb)
                         q1, q2, q3 = _point(pc, sm, bsign, links)
                         _record(obj, rec, top, sm, q1, q2, q3, q0, limits, links, limit_margin)
-                        cand, count, vbest = _push_q(obj, cand, count, vbest, q1, q2, q3, q0,
-                                                     limits)
+                        count, vbest = _push_q(obj, cand, count, vbest, q1, q2, q3, q0, limits)
                         top += 1
                         continue
                     for k in range(nf):
                         if cut:
                             state = _UNDECIDED
                         elif undecided:  # the first loop stopped at an undecided k
-                            state = _classify(obj, k, nf, rec, ia, ib, q0, LF, LG, arc)
+                            i = max(k - (nf - 3), 0)
+                            state = _classify(
+                                rec[ia, _R_F + k], rec[ib, _R_F + k], rec[ia, _R_DF + k],
+                                rec[ib, _R_DF + k], lip_F0 if k == 0 else LF[k],
+                                lip_G0 if k == 0 else LG[k], arc,
+                                _smooth(rec[ia, _R_Q1 + i], rec[ib, _R_Q1 + i], k, nf))
                         else:
                             state = int(fs[_F_STATE, k])
                         if state == _NO_ROOT:
                             continue
-                        cand, count, vbest = _brackets(
-                            obj, k, state == _UNDECIDED, pc, bsign, sigma, sa, sb,
-                            rec[ia, _R_F + k], rec[ib, _R_F + k], rec[ia, _R_DF + k],
-                            rec[ib, _R_DF + k], q0, limits, links, limit_margin, fs, cand, count,
-                            vbest)
+                        Fa = rec[ia, _R_F + k]
+                        Fb = rec[ib, _R_F + k]
+                        if state == _MONOTONE and not (
+                            (Fa > 0 and Fb < 0) or (Fa < 0 and Fb > 0)
+                        ):
+                            continue  # no sign change: _brackets would find no bracket
+                        count, vbest = _brackets(
+                            obj, k, state == _UNDECIDED, pc, bsign, sigma, sa, sb, Fa, Fb,
+                            rec[ia, _R_DF + k], rec[ib, _R_DF + k], q0, limits, links,
+                            limit_margin, fs, cand, count, vbest)
                     top -= 1
-    return cand, count, vbest
+    return count, vbest
 
 
 @kernel
@@ -988,9 +1037,9 @@ def _brackets(obj, k, undecided, pc, bsign, sigma, sa, sb, Fa, Fb, dFa, dFb, q0,
         hi = sb if n_brackets == 1 else (sm if h == 0 else sb)
         ylo = Fa if h == 0 else ym
         yhi = Fb if n_brackets == 1 else (ym if h == 0 else Fb)
-        cand, count, vbest = _refine_and_push(obj, k, pc, bsign, lo, hi, ylo, yhi, q0, limits,
-                                              links, limit_margin, fs, cand, count, vbest)
-    return cand, count, vbest
+        count, vbest = _refine_and_push(obj, k, pc, bsign, lo, hi, ylo, yhi, q0, limits, links,
+                                        limit_margin, fs, cand, count, vbest)
+    return count, vbest
 # fmt: on
 
 
@@ -1063,9 +1112,29 @@ def _solve_target(tx, ty, obj, q0, s_grid, m_grid, links, limits, base_offset, l
     """
     npieces = _pieces(tx, ty, links, limits, base_offset, length_scale, limit_margin, pieces)
     vgrid = _grid_values(obj, pieces, npieces, m_grid, q0, limits, links, grid)
-    cand, count, vbest = _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links,
-                                     limit_margin, grid, vgrid, fs, rec, lips[0], lips[1], cand)
+    count, vbest = _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin,
+                               grid, vgrid, fs, rec, lips[0], lips[1], cand)
+    if count > cand.shape[0]:
+        size = max(2 * cand.shape[0], _CAND_START)
+        return _solve_overflowed(obj, q0, s_grid, links, limits, limit_margin, pieces, npieces,
+                                 grid, vgrid, fs, rec, lips, size, out_q)
     return _choose(cand, count, vbest, out_q)
+
+
+@kernel
+def _solve_overflowed(obj, q0, s_grid, links, limits, limit_margin, pieces, npieces, grid,
+                      vgrid, fs, rec, lips, size, out_q):
+    """:func:`_solve_target`'s scan again, with candidate buffers of ``size`` rows and larger
+    until one does not overflow (:func:`_push`). The candidates that reach :func:`_choose`
+    (those within the tie tolerance of the final best) and their order do not depend on the
+    buffer's size, so neither does the answer."""
+    while True:
+        cand = np.empty((size, 4))
+        count, vbest = _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links,
+                                   limit_margin, grid, vgrid, fs, rec, lips[0], lips[1], cand)
+        if count <= size:
+            return _choose(cand, count, vbest, out_q)
+        size *= 2
 # fmt: on
 
 
