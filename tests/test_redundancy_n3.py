@@ -322,3 +322,36 @@ def test_candidate_buffer_overflow_gives_the_same_optimum(name):
             assert f <= best[i] + 1e-12 * (1.0 + best[i])
             assert np.hypot(*(kin.endpoint(arm, q) - t)) <= 1e-12 * arm.length_scale
             assert np.all(np.abs(q) < lim)
+
+
+@pytest.mark.parametrize("name", EXACT)
+def test_joint_functions_equal_the_candidate_functions(name):
+    # the root refinement evaluates a candidate function of q alone (a kink dq_i = 0, a sum or
+    # difference of increments, a limit boundary) without the trigonometry of the others: the
+    # same bits as the full set, and by hand (dq_i, dq_i -+ dq_j, |q_i| - (L_i - margin))
+    arm = UNEQUAL
+    links, lim = arm.link_lengths, arm.joint_limits
+    q0 = q0_for(arm, seed=4)
+    code = _n3.OBJECTIVE_CODES[name]
+    nf = _n3._N_FUNCTIONS[code]
+    rng = np.random.default_rng(17)
+    box = np.array([lim[0], np.pi, lim[2]])
+    free = [k for k in range(nf) if not _n3._needs_tangent(code, k)]
+    assert free == {"sum-abs": [0, 1, 2, 7, 8, 9], "max-abs": [0, 1, 2, *range(6, 15)]}.get(
+        name, [1, 2, 3]
+    )
+    for q in rng.uniform(-1.0, 1.0, (200, 3)) * box:
+        F = np.zeros(15)
+        _n3._candidate_functions(code, *q, q0, lim, links, rd.LIMIT_MARGIN, False, F, F)
+        dq = q - q0
+        by_hand = {nf - 3 + i: abs(q[i]) - (lim[i] - rd.LIMIT_MARGIN) for i in range(3)}
+        if name != "min-norm":
+            by_hand.update({i: dq[i] for i in range(3)})
+        if name == "max-abs":
+            pairs = ((0, 1), (0, 2), (1, 2))
+            by_hand.update({6 + h: dq[i] - dq[j] for h, (i, j) in enumerate(pairs)})
+            by_hand.update({9 + h: dq[i] + dq[j] for h, (i, j) in enumerate(pairs)})
+        for k in free:
+            value = _n3._joint_function(code, k, *q, q0, lim, rd.LIMIT_MARGIN)
+            assert value == F[k]
+            assert value == by_hand[k]

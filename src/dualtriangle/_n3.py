@@ -383,6 +383,55 @@ def _candidate_functions(obj, q1, q2, q3, q0, limits, links, limit_margin, deriv
 
 
 @_inlined
+def _needs_tangent(obj, k):
+    """Whether candidate function k (:func:`_candidate_functions`) involves the tangent t (so
+    trigonometric functions of q); the others are functions of q alone
+    (:func:`_joint_function`)."""
+    nf = _N_FUNCTIONS[obj]
+    if k >= nf - 3:
+        return False  # a limit boundary
+    if obj == MIN_NORM:
+        return True  # dq . t
+    if obj == SUM_ABS:
+        return k >= 3  # sigma . t
+    return 3 <= k <= 5  # max-abs: t_i
+
+
+@_inlined
+def _joint_function(obj, k, q1, q2, q3, q0, limits, limit_margin):
+    """Candidate function k where it is a function of q alone (see :func:`_needs_tangent`),
+    computed as :func:`_candidate_functions` computes it (the same bits) without the
+    trigonometric functions it needs for the others: the root refinement of a kink or of a
+    limit boundary evaluates only this."""
+    nf = _N_FUNCTIONS[obj]
+    if k >= nf - 3:
+        i = k - (nf - 3)
+        q = q1 if i == 0 else (q2 if i == 1 else q3)
+        return abs(q) - (limits[i] - limit_margin)
+    dq1 = q1 - q0[0]
+    dq2 = q2 - q0[1]
+    dq3 = q3 - q0[2]
+    if k == 0:
+        return dq1
+    if k == 1:
+        return dq2
+    if k == 2:
+        return dq3
+    # max-abs: the sums and differences of the increments (functions 6-11)
+    if k == 6:
+        return dq1 - dq2
+    if k == 7:
+        return dq1 - dq3
+    if k == 8:
+        return dq2 - dq3
+    if k == 9:
+        return dq1 + dq2
+    if k == 10:
+        return dq1 + dq3
+    return dq2 + dq3
+
+
+@_inlined
 def _function_at(obj, k, deriv, pc, s, bsign, q0, limits, links, limit_margin, fs):
     """Candidate function k (or its derivative along t with ``deriv``) at parameter s; the
     curve point q there to ``fs[_F_Q, :3]``."""
@@ -390,6 +439,8 @@ def _function_at(obj, k, deriv, pc, s, bsign, q0, limits, links, limit_margin, f
     fs[_F_Q, 0] = q1
     fs[_F_Q, 1] = q2
     fs[_F_Q, 2] = q3
+    if not deriv and not _needs_tangent(obj, k):
+        return _joint_function(obj, k, q1, q2, q3, q0, limits, limit_margin)
     F = fs[_F_EVAL, :_MAX_FUNCTIONS]
     if deriv:
         dF = fs[_F_EVAL, _MAX_FUNCTIONS:]
