@@ -335,10 +335,13 @@ def test_ctrl_c_in_path_keeps_every_finished_row(capsys, tmp_path, monkeypatch):
 def test_sigint_to_a_long_path_exits_130_with_its_rows(tmp_path):
     out = tmp_path / "long.csv"
     argv = [sys.executable, "-m", "dualtriangle", "path", "--line", "5", "1", "4", "2.5"]
-    argv += ["--points", "5000", "--out", str(out), "--json"]
+    # enough waypoints that the path is still running when the interrupt comes (compiled, 5,000
+    # took 0.7 s), and time for a first call that compiles the kernels on a loaded machine
+    # (over 60 s measured) before the first rows appear
+    argv += ["--points", "100000", "--out", str(out), "--json"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 600
         while time.monotonic() < deadline and proc.poll() is None:
             if out.exists() and len(out.read_text(encoding="utf-8").splitlines()) >= 4:
                 break
@@ -354,8 +357,8 @@ def test_sigint_to_a_long_path_exits_130_with_its_rows(tmp_path):
     obj = json.loads(line)
     assert obj["status"] == "error" and obj["error"]["code"] == "interrupted"
     rows = read_rows(out)
-    assert 3 <= len(rows) == obj["written"] < 5000
-    assert f"{len(rows)} of 5000 waypoints" in obj["error"]["message"]
+    assert 3 <= len(rows) == obj["written"] < 100000
+    assert f"{len(rows)} of 100000 waypoints" in obj["error"]["message"]
     assert all(r["status"] == "ok" and r["fy"] == "0.0" for r in rows)
 
 
