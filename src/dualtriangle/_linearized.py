@@ -23,18 +23,24 @@ __all__ = ["landings"]
 
 
 @kernel
-def _landing_rows(lo, hi, links, base, limits, q0, dq, T, q, f, inside, ep, terr):
+def _landing_rows(lo, hi, links, base, limits, q0, J, inv, p0, T, q, f, inside, ep, terr):
     n = q0.shape[0]
     for j in range(lo, hi):
+        # (J J^T)^-1 dp, then J^T of it, as linearized_step writes them
+        dx = T[j, 0] - p0[0]
+        dy = T[j, 1] - p0[1]
+        lam_x = dx * inv[0, 0] + dy * inv[0, 1]
+        lam_y = dx * inv[1, 0] + dy * inv[1, 1]
         phi = 0.0
         x = 0.0
         y = 0.0
         s = 0.0
         ok = True
         for i in range(n):
-            qi = q0[i] + dq[j, i]
+            dqi = lam_x * J[0, i] + lam_y * J[1, i]
+            qi = q0[i] + dqi
             q[j, i] = qi
-            s += dq[j, i] * dq[j, i]
+            s += dqi * dqi
             ok = ok and abs(qi) < limits[i]
             phi += qi
             x += links[i] * math.cos(phi)
@@ -47,15 +53,16 @@ def _landing_rows(lo, hi, links, base, limits, q0, dq, T, q, f, inside, ep, terr
 
 
 @parallel_kernel
-def _landing_parallel(chunks, links, base, limits, q0, dq, T, q, f, inside, ep, terr):
-    N = dq.shape[0]
+def _landing_parallel(chunks, links, base, limits, q0, J, inv, p0, T, q, f, inside, ep, terr):
+    N = T.shape[0]
     for c in prange(chunks):
         lo, hi = c * N // chunks, (c + 1) * N // chunks
-        _landing_rows(lo, hi, links, base, limits, q0, dq, T, q, f, inside, ep, terr)
+        _landing_rows(lo, hi, links, base, limits, q0, J, inv, p0, T, q, f, inside, ep, terr)
 
 
-def landings(links, base, limits, q0, dq, T, q, f, inside, ep, terr) -> None:
-    """Where the steps ``dq`` (N, n) from ``q0`` (n,) land, into the outputs.
+def landings(links, base, limits, q0, J, inv, p0, T, q, f, inside, ep, terr) -> None:
+    """The steps eq. (16) from ``q0`` (n,) to the targets ``T`` (N, 2) and where they land,
+    into the outputs.
 
     Parameters
     ----------
@@ -64,8 +71,12 @@ def landings(links, base, limits, q0, dq, T, q, f, inside, ep, terr) -> None:
     base : float
         Joint 1's x coordinate (the base offset).
     q0 : ndarray, shape (n,)
-    dq : ndarray, shape (N, n)
-        The steps (finite, or NaN rows: they give NaN and ``inside`` False).
+    J : ndarray, shape (2, n)
+        The Jacobian at q0 (eq. 9).
+    inv : ndarray, shape (2, 2)
+        ``(J J^T)^-1``.
+    p0 : ndarray, shape (2,)
+        ``p(q0)``.
     T : ndarray, shape (N, 2)
         The targets.
     q : ndarray, shape (N, n)
@@ -79,10 +90,10 @@ def landings(links, base, limits, q0, dq, T, q, f, inside, ep, terr) -> None:
     terr : ndarray, shape (N,)
         Out: ``|p(q) - T|``.
     """
-    N = dq.shape[0]
+    N = T.shape[0]
     if N < PARALLEL_MIN_ROWS:
-        _landing_rows(0, N, links, base, limits, q0, dq, T, q, f, inside, ep, terr)
+        _landing_rows(0, N, links, base, limits, q0, J, inv, p0, T, q, f, inside, ep, terr)
     else:
         _landing_parallel(
-            parallel_chunks(N), links, base, limits, q0, dq, T, q, f, inside, ep, terr
+            parallel_chunks(N), links, base, limits, q0, J, inv, p0, T, q, f, inside, ep, terr
         )

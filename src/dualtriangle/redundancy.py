@@ -774,16 +774,19 @@ def _ik_checked(
         Tr = T[idx]
         if objective == "linearized":
             J = jacobian(arm, q0)
-            _, cond = _jjt_inverse(J)
+            inv, cond = _jjt_inverse(J)
             if not cond <= COND_MAX:
                 code[idx] = _SINGULAR
             else:
-                dq = linearized_step(arm, q0, Tr)
-                # where each step lands, its value, p(q) and |p(q) - T| in one compiled pass
+                # linearized_step's steps, where they land, their values, p(q) and
+                # |p(q) - T|, in one compiled pass
                 M = len(Tr)
                 qq, ff, inside = np.empty((M, n)), np.empty(M), np.empty(M, dtype=bool)
                 ep_l, terr_l = np.empty((M, 2)), np.empty(M)
-                _linearized.landings(links, base, limits, q0, dq, Tr, qq, ff, inside, ep_l, terr_l)
+                p0 = endpoint(arm, q0)  # as linearized_step has it
+                _linearized.landings(
+                    links, base, limits, q0, J, inv, p0, Tr, qq, ff, inside, ep_l, terr_l
+                )
                 q[idx] = qq
                 f[idx] = ff
                 ep = np.full((N, 2), np.nan)
