@@ -249,145 +249,159 @@ def _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt):
 # the structured KKT solve
 
 
+#: Rows of the KKT solve's workspace ``work`` (:func:`_kkt`; shape (KKT_WORK_ROWS, >= m + 1)):
+#: the caller's inputs (the diagonal W, C, the border b, the constraint rows A1 and A2, the
+#: gradient), the step out, then the solve's scratch. One array with named rows rather than
+#: one array each, and the helpers index it by row instead of taking row views: numba keeps a
+#: reference count (an atomic increment and decrement) of every array argument and every
+#: view of a kernel that passes arrays on to other kernels, at every call, which was 30% of
+#: the n = 10 sum-abs solve (perf).
+KKT_W, KKT_CC, KKT_B, KKT_A1, KKT_A2, KKT_GRAD, KKT_DELTA = 0, 1, 2, 3, 4, 5, 6
+_DD, _EE, _Y, _H1, _H2, _HG, _HB, _RS, _HV, _Y2, _Y3 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17
+KKT_WORK_ROWS = 18
+
+
 @kernel
-def _factor(m, W, cc, dd, ee):
-    """LDL^T of the tridiagonal ``T = D^T W D + C`` (W, cc of length m): pivots dd, multipliers
-    ee. Returns the number of negative pivots (the negative eigenvalues of ``W + U C U^T``,
-    congruent to T), or -1 on a zero pivot."""
+def _factor(m, work, W, cc, dd, ee):
+    """LDL^T of the tridiagonal ``T = D^T W D + C`` (rows W, cc of ``work``, length m): pivots
+    into row dd, multipliers into row ee. Returns the number of negative pivots (the negative
+    eigenvalues of ``W + U C U^T``, congruent to T), or -1 on a zero pivot."""
     neg = 0
     for k in range(m):
-        wn = W[k + 1] if k + 1 < m else 0.0
-        diag = W[k] + wn + cc[k]
+        wn = work[W, k + 1] if k + 1 < m else 0.0
+        diag = work[W, k] + wn + work[cc, k]
         if k > 0:
-            off = -W[k]
-            diag -= ee[k - 1] * off
+            off = -work[W, k]
+            diag -= work[ee, k - 1] * off
         if diag == 0.0 or not math.isfinite(diag):
             return -1
-        dd[k] = diag
+        work[dd, k] = diag
         if k + 1 < m:
-            ee[k] = -wn / diag
+            work[ee, k] = -wn / diag
         if diag < 0.0:
             neg += 1
     return neg
 
 
 @kernel
-def _solve_h(m, dd, ee, r, x, y):
-    """``x = (W + U C U^T)^-1 r`` from the factorisation (y: workspace, length m)."""
+def _solve_h(m, work, dd, ee, r, x, y):
+    """``x = (W + U C U^T)^-1 r`` from the factorisation (rows of ``work``; y: scratch)."""
     for k in range(m):
-        rr = r[k] - (r[k + 1] if k + 1 < m else 0.0)
+        rr = work[r, k] - (work[r, k + 1] if k + 1 < m else 0.0)
         if k > 0:
-            rr -= ee[k - 1] * y[k - 1]
-        y[k] = rr
+            rr -= work[ee, k - 1] * work[y, k - 1]
+        work[y, k] = rr
     for k in range(m):
-        y[k] /= dd[k]
+        work[y, k] /= work[dd, k]
     for k in range(m - 2, -1, -1):
-        y[k] -= ee[k] * y[k + 1]
+        work[y, k] -= work[ee, k] * work[y, k + 1]
     prev = 0.0
     for k in range(m):
-        x[k] = y[k] - prev
-        prev = y[k]
+        work[x, k] = work[y, k] - prev
+        prev = work[y, k]
 
 
 @kernel
-def _solve_h3(m, dd, ee, r1, r2, r3, x1, x2, x3, y1, y2, y3):
-    """:func:`_solve_h` for three right-hand sides at once: the same operations in the same
-    order for each (so bit for bit the same x), interleaved, so that the three serial
-    recurrences overlap in the pipeline instead of waiting on each other's latency."""
+def _solve_h3(m, work, dd, ee, r1, r2, r3, x1, x2, x3, y1, y2, y3):
+    """:func:`_solve_h` for three right-hand sides at once (rows of ``work``): the same
+    operations in the same order for each (so bit for bit the same x), interleaved, so that
+    the three serial recurrences overlap in the pipeline instead of waiting on each other's
+    latency."""
     for k in range(m):
         if k + 1 < m:
-            a1 = r1[k] - r1[k + 1]
-            a2 = r2[k] - r2[k + 1]
-            a3 = r3[k] - r3[k + 1]
+            a1 = work[r1, k] - work[r1, k + 1]
+            a2 = work[r2, k] - work[r2, k + 1]
+            a3 = work[r3, k] - work[r3, k + 1]
         else:
-            a1 = r1[k] - 0.0
-            a2 = r2[k] - 0.0
-            a3 = r3[k] - 0.0
+            a1 = work[r1, k] - 0.0
+            a2 = work[r2, k] - 0.0
+            a3 = work[r3, k] - 0.0
         if k > 0:
-            e = ee[k - 1]
-            a1 -= e * y1[k - 1]
-            a2 -= e * y2[k - 1]
-            a3 -= e * y3[k - 1]
-        y1[k] = a1
-        y2[k] = a2
-        y3[k] = a3
+            e = work[ee, k - 1]
+            a1 -= e * work[y1, k - 1]
+            a2 -= e * work[y2, k - 1]
+            a3 -= e * work[y3, k - 1]
+        work[y1, k] = a1
+        work[y2, k] = a2
+        work[y3, k] = a3
     for k in range(m):
-        y1[k] /= dd[k]
-        y2[k] /= dd[k]
-        y3[k] /= dd[k]
+        work[y1, k] /= work[dd, k]
+        work[y2, k] /= work[dd, k]
+        work[y3, k] /= work[dd, k]
     for k in range(m - 2, -1, -1):
-        y1[k] -= ee[k] * y1[k + 1]
-        y2[k] -= ee[k] * y2[k + 1]
-        y3[k] -= ee[k] * y3[k + 1]
+        work[y1, k] -= work[ee, k] * work[y1, k + 1]
+        work[y2, k] -= work[ee, k] * work[y2, k + 1]
+        work[y3, k] -= work[ee, k] * work[y3, k + 1]
     p1 = 0.0
     p2 = 0.0
     p3 = 0.0
     for k in range(m):
-        x1[k] = y1[k] - p1
-        x2[k] = y2[k] - p2
-        x3[k] = y3[k] - p3
-        p1 = y1[k]
-        p2 = y2[k]
-        p3 = y3[k]
+        work[x1, k] = work[y1, k] - p1
+        work[x2, k] = work[y2, k] - p2
+        work[x3, k] = work[y3, k] - p3
+        p1 = work[y1, k]
+        p2 = work[y2, k]
+        p3 = work[y3, k]
 
 
 @kernel
-def _border(m, bvec, hb, schur, r, x):
-    """Completes ``x = H^-1 r`` (x holding the unbordered solve) for the bordered Hessian
+def _border(m, work, bvec, hb, schur, r, x):
+    """Completes ``x = H^-1 r`` (row x holding the unbordered solve) for the bordered Hessian
     ``[H b; b^T beta]``, with ``hb = H^-1 b`` and the Schur complement ``schur = beta - b .
-    hb``."""
+    hb`` (bvec, hb, r, x: rows of ``work``)."""
     bx = 0.0
     for k in range(m):
-        bx += bvec[k] * x[k]
-    xt = (r[m] - bx) / schur
+        bx += work[bvec, k] * work[x, k]
+    xt = (work[r, m] - bx) / schur
     for k in range(m):
-        x[k] -= hb[k] * xt
-    x[m] = xt
+        work[x, k] -= work[hb, k] * xt
+    work[x, m] = xt
 
 
 @kernel
-def _solve_z(m, has_t, dd, ee, y, bvec, hb, schur, r, x):
+def _solve_z(m, has_t, work, dd, ee, y, bvec, hb, schur, r, x):
     """``x = H^-1 r`` for the (bordered, if has_t) Hessian: H, or ``[H b; b^T beta]`` with
-    ``hb = H^-1 b`` and the Schur complement ``schur = beta - b . hb``."""
-    _solve_h(m, dd, ee, r, x, y)
+    ``hb = H^-1 b`` and the Schur complement ``schur = beta - b . hb`` (rows of ``work``)."""
+    _solve_h(m, work, dd, ee, r, x, y)
     if has_t:
-        _border(m, bvec, hb, schur, r, x)
+        _border(m, work, bvec, hb, schur, r, x)
 
 
 @kernel
-def _mul_z(m, has_t, W, cc, bvec, beta, x, out):
-    """``out = H x`` with ``H = diag(W) + U C U^T`` (bordered if has_t), in O(m)."""
+def _mul_z(m, has_t, work, W, cc, bvec, beta, x, out):
+    """``out = H x`` with ``H = diag(W) + U C U^T`` (bordered if has_t), in O(m) (rows of
+    ``work``)."""
     run = 0.0
     for k in range(m):  # y = U^T x (prefix sums), then C y
-        run += x[k]
-        out[k] = cc[k] * run
+        run += work[x, k]
+        work[out, k] = work[cc, k] * run
     run = 0.0
     for k in range(m - 1, -1, -1):  # U (C y) (suffix sums)
-        run += out[k]
-        out[k] = run + W[k] * x[k]
+        run += work[out, k]
+        work[out, k] = run + work[W, k] * work[x, k]
     if has_t:
         bx = 0.0
         for k in range(m):
-            out[k] += bvec[k] * x[m]
-            bx += bvec[k] * x[k]
-        out[m] = bx + beta * x[m]
+            work[out, k] += work[bvec, k] * work[x, m]
+            bx += work[bvec, k] * work[x, k]
+        work[out, m] = bx + beta * work[x, m]
 
 
 #: Iterative-refinement passes of the KKT solve (the range-space form loses the digits that
 #: a nearly singular W + G costs; one or two passes restore them).
 REFINE = 2
-#: Rows of the KKT solve's workspace (``work`` of :func:`_kkt`, each of length n + 1).
-KKT_WORK_ROWS = 11
 
 
 @kernel
-def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine, minimum_only):
+def _kkt(m, has_t, beta, r1, r2, work, refine, minimum_only):
     """Newton step of ``min grad . z + z^T H z / 2  s.t.  A z = r`` (eq. 14 with curvature).
 
-    z holds the m structured variables then, if has_t, t (H bordered by bvec, beta). Solved
-    in the range-space form of eq. (15) (three solves with H, a 2 x 2 Schur complement) with
-    ``refine`` passes of iterative refinement (REFINE in the finish; the path's steps need
-    none). ``work`` is (KKT_WORK_ROWS, >= m + 1).
+    z holds the m structured variables then, if has_t, t (H bordered by the border b, beta).
+    The inputs are rows of ``work`` (KKT_WORK_ROWS, >= m + 1): KKT_W (the diagonal W, m),
+    KKT_CC (C, m), KKT_B (b, m), KKT_A1 and KKT_A2 (the rows of A), KKT_GRAD (grad); the step
+    is written into row KKT_DELTA. Solved in the range-space form of eq. (15) (three solves
+    with H, a 2 x 2 Schur complement) with ``refine`` passes of iterative refinement (REFINE
+    in the finish; the path's steps need none).
     Returns (ok, mu1, mu2, neg) with neg the negative eigenvalues of the KKT matrix beyond the
     two of a minimum (0 when the reduced Hessian is positive definite); ok False when a pivot
     or a Schur complement is singular. With ``minimum_only`` (the caller has no use for a
@@ -397,18 +411,7 @@ def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine,
     positive eigenvalues of the Schur complement - 2), so the full solve would report a
     neg >= 1 as well.
     """
-    dd = work[0]
-    ee = work[1]
-    y = work[2]
-    h1 = work[3]
-    h2 = work[4]
-    hg = work[5]
-    hb = work[6]
-    rs = work[7]
-    hv = work[8]
-    y2 = work[9]
-    y3 = work[10]
-    negh = _factor(m, W, cc, dd, ee)
+    negh = _factor(m, work, KKT_W, KKT_CC, _DD, _EE)
     if negh < 0:
         return False, 0.0, 0.0, 0
     if minimum_only and negh >= 3:
@@ -416,30 +419,30 @@ def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine,
     mt = m + 1 if has_t else m
     schur = 1.0
     if has_t:
-        _solve_h(m, dd, ee, bvec, hb, y)
+        _solve_h(m, work, _DD, _EE, KKT_B, _HB, _Y)
         schur = beta
         for k in range(m):
-            schur -= bvec[k] * hb[k]
+            schur -= work[KKT_B, k] * work[_HB, k]
         if schur == 0.0 or not math.isfinite(schur):
             return False, 0.0, 0.0, 0
         if schur < 0.0:
             negh += 1
     for k in range(mt):
-        delta[k] = 0.0
-        rs[k] = grad[k]
+        work[KKT_DELTA, k] = 0.0
+        work[_RS, k] = work[KKT_GRAD, k]
     # the three solves with H of the first pass at once: A1 -> h1, A2 -> h2, grad -> hg
-    _solve_h3(m, dd, ee, A1, A2, rs, h1, h2, hg, y, y2, y3)
+    _solve_h3(m, work, _DD, _EE, KKT_A1, KKT_A2, _RS, _H1, _H2, _HG, _Y, _Y2, _Y3)
     if has_t:
-        _border(m, bvec, hb, schur, A1, h1)
-        _border(m, bvec, hb, schur, A2, h2)
-        _border(m, bvec, hb, schur, rs, hg)
+        _border(m, work, KKT_B, _HB, schur, KKT_A1, _H1)
+        _border(m, work, KKT_B, _HB, schur, KKT_A2, _H2)
+        _border(m, work, KKT_B, _HB, schur, _RS, _HG)
     s11 = 0.0
     s12 = 0.0
     s22 = 0.0
     for k in range(mt):
-        s11 += A1[k] * h1[k]
-        s12 += A1[k] * h2[k]
-        s22 += A2[k] * h2[k]
+        s11 += work[KKT_A1, k] * work[_H1, k]
+        s12 += work[KKT_A1, k] * work[_H2, k]
+        s22 += work[KKT_A2, k] * work[_H2, k]
     det = s11 * s22 - s12 * s12
     if det == 0.0 or not math.isfinite(det):
         return False, 0.0, 0.0, 0
@@ -451,28 +454,30 @@ def _kkt(m, has_t, W, cc, bvec, beta, A1, A2, grad, r1, r2, delta, work, refine,
     for _pass in range(refine + 1):
         # correction of (delta, mu) for the residuals (rs: gradient part, e: constraint part)
         if _pass > 0:
-            _solve_z(m, has_t, dd, ee, y, bvec, hb, schur, rs, hg)
+            _solve_z(m, has_t, work, _DD, _EE, _Y, KKT_B, _HB, schur, _RS, _HG)
         b1 = e1
         b2 = e2
         for k in range(mt):
-            b1 += A1[k] * hg[k]
-            b2 += A2[k] * hg[k]
+            b1 += work[KKT_A1, k] * work[_HG, k]
+            b2 += work[KKT_A2, k] * work[_HG, k]
         d1 = (s22 * b1 - s12 * b2) / det
         d2 = (s11 * b2 - s12 * b1) / det
         mu1 += d1
         mu2 += d2
         for k in range(mt):
-            delta[k] += d1 * h1[k] + d2 * h2[k] - hg[k]
+            work[KKT_DELTA, k] += d1 * work[_H1, k] + d2 * work[_H2, k] - work[_HG, k]
         if _pass == refine:
             break
         # residuals of H delta - A^T mu = -grad, A delta = r
-        _mul_z(m, has_t, W, cc, bvec, beta, delta, hv)
+        _mul_z(m, has_t, work, KKT_W, KKT_CC, KKT_B, beta, KKT_DELTA, _HV)
         e1 = r1
         e2 = r2
         for k in range(mt):
-            rs[k] = grad[k] + hv[k] - mu1 * A1[k] - mu2 * A2[k]
-            e1 -= A1[k] * delta[k]
-            e2 -= A2[k] * delta[k]
+            work[_RS, k] = (
+                work[KKT_GRAD, k] + work[_HV, k] - mu1 * work[KKT_A1, k] - mu2 * work[KKT_A2, k]
+            )
+            e1 -= work[KKT_A1, k] * work[KKT_DELTA, k]
+            e2 -= work[KKT_A2, k] * work[KKT_DELTA, k]
     return True, mu1, mu2, negh + npos - 2
 
 
@@ -553,18 +558,19 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
     ty = np.empty(n)
     g = np.empty(n)
     W = np.empty(n)
-    Wt = np.empty(n)
-    bt = np.empty(n)
-    cc = np.empty(n)
-    A1 = np.empty(n + 1)
-    A2 = np.empty(n + 1)
-    grad = np.empty(n + 1)
-    delta = np.empty(n + 1)
     soc = np.empty(n)
     qt = np.empty(n)
     sx = np.empty(n)
     sy = np.empty(n)
+    # the KKT solve's inputs and step are rows of its workspace (views taken once, here)
     work = np.empty((KKT_WORK_ROWS, n + 1))
+    Wt = work[KKT_W]
+    bt = work[KKT_B]
+    cc = work[KKT_CC]
+    A1 = work[KKT_A1]
+    A2 = work[KKT_A2]
+    grad = work[KKT_GRAD]
+    delta = work[KKT_DELTA]
     has_t = obj == MAX_ABS
     eps = eps_start
     px, py = _chain(l, b0, q, tx, ty)
@@ -644,9 +650,7 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         while True:
             for i in range(n):
                 Wt[i] = W[i] + tau
-            ok, m1, m2, neg = _kkt(
-                n, has_t, Wt, cc, bt, beta + tau, A1, A2, grad, -c1, -c2, delta, work, 0, True
-            )
+            ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
             if ok and neg == 0:
                 break
             tau = TAU_FIRST if tau == 0.0 else tau * TAU_GROWTH
@@ -745,16 +749,17 @@ def _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, init_mu, max_iter):
     ty = np.empty(n)
     gg = np.empty(n)
     fidx = np.empty(n, np.int64)
-    W = np.empty(n)
-    cc = np.empty(n)
-    bvec = np.empty(n)
     pre = np.empty(n)
     suf = np.empty(n)
-    A1 = np.empty(n + 1)
-    A2 = np.empty(n + 1)
-    grad = np.empty(n + 1)
-    delta = np.empty(n + 1)
+    # the KKT solve's inputs and step are rows of its workspace (views taken once, here)
     work = np.empty((KKT_WORK_ROWS, n + 1))
+    W = work[KKT_W]
+    cc = work[KKT_CC]
+    bvec = work[KKT_B]
+    A1 = work[KKT_A1]
+    A2 = work[KKT_A2]
+    grad = work[KKT_GRAD]
+    delta = work[KKT_DELTA]
     for i in range(n):
         d = q[i] - q0[i]
         sgn[i] = 1.0 if d >= 0.0 else -1.0
@@ -900,9 +905,7 @@ def _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, init_mu, max_iter):
                 A1[m] = a1t
                 A2[m] = a2t
                 grad[m] = 1.0
-            ok, m1, m2, neg = _kkt(
-                m, has_t, W, cc, bvec, beta, A1, A2, grad, -c1, -c2, delta, work, REFINE, False
-            )
+            ok, m1, m2, neg = _kkt(m, has_t, beta, -c1, -c2, work, REFINE, False)
             if not ok:
                 return False, nit
             nit += 1
