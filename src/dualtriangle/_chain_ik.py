@@ -1049,11 +1049,11 @@ N_STARTS = 1 + SCAN_STARTS
 
 
 @kernel
-def _two_link(la, lb, px, py, phi_prev, T, elbow):
+def _two_link(la, lb, px, py, phi_prev, tx, ty, elbow):
     """Closed form of the last two joints (eq. 7) from joint n-1 at (px, py) with the link
-    before it at angle phi_prev: (ok, q_{n-1}, q_n)."""
-    vx = T[0] - px
-    vy = T[1] - py
+    before it at angle phi_prev, to the target (tx, ty): (ok, q_{n-1}, q_n)."""
+    vx = tx - px
+    vy = ty - py
     C = (vx * vx + vy * vy - la * la - lb * lb) / (2.0 * la * lb)
     if not abs(C) <= 1.0:
         return False, 0.0, 0.0
@@ -1088,6 +1088,20 @@ def _combine(obj, base, d):
     return max(base, abs(d))
 
 
+#: The scan's helpers below run about a thousand times per target. Each reads every array
+#: element it needs on all of its paths (hoisted out of branches, the family chosen by the
+#: caller): numba then proves their array arguments need no reference counts, which it does
+#: not where an array is read in one branch only (an atomic increment and decrement per
+#: array per call: measured 6 per _scan_head call). The values and the operations on them
+#: are the same.
+
+
+@kernel
+def _grid_u(s):
+    """The grid coordinate in (-1, 1) of scan value s."""
+    return (s + 0.5) / SCAN_VALUES * 2.0 - 1.0
+
+
 @kernel
 def _scan_head(obj, l, b0, qmax, q0, T, P, phi, fam, j, s):
     """The first n - 2 joints of scanned configuration s of a scan line (fam 0: joint j at
@@ -1095,62 +1109,87 @@ def _scan_head(obj, l, b0, qmax, q0, T, P, phi, fam, j, s):
     fam 2: joints 2..n-2 bent by it, joint 1 aiming at T). Returns (ok, base, px, py,
     phi_prev, kappa): ok False where a joint leaves START_FRACTION of its bound; base the
     objective of these joints, (px, py) joint n-1, phi_prev the angle of link n - 2, kappa
-    the line's parameter. Independent of the elbow, so both elbows share it."""
-    n = q0.shape[0]
-    u = (s + 0.5) / SCAN_VALUES * 2.0 - 1.0  # in (-1, 1)
+    the line's parameter. Independent of the elbow, so both elbows share it. (The scan
+    itself calls the family's kernel directly: target_starts.)"""
+    u = _grid_u(s)
     if fam == 0:
-        q_j = u * START_FRACTION * qmax[j]
-        kappa = q_j - q0[j]
-        # joints j+1 .. rotate rigidly about joint j by kappa
-        ca = math.cos(kappa)
-        sa = math.sin(kappa)
-        rx = P[n - 2, 0] - P[j, 0]
-        ry = P[n - 2, 1] - P[j, 1]
-        px = P[j, 0] + ca * rx - sa * ry
-        py = P[j, 1] + sa * rx + ca * ry
-        phi_prev = phi[n - 3] + kappa
-        base = _combine(obj, 0.0, kappa)
-    elif fam == 2:
-        # joints 2..n-2 bent by kappa, joint 1 aiming the chord joint 1 -> joint n-1 at T
-        # total bend up to 1.5 pi: finer steps on long chains
-        kappa = u * min(START_FRACTION * qmax[1], 1.5 * math.pi / (n - 3))
-        px = 0.0
-        py = 0.0
-        ph = 0.0
-        base = 0.0
-        for i in range(n - 2):
-            qi = 0.0 if i == 0 else kappa
-            if not abs(qi) < START_FRACTION * qmax[i]:
-                return False, 0.0, 0.0, 0.0, 0.0, kappa
-            ph += qi
-            px += l[i] * math.cos(ph)
-            py += l[i] * math.sin(ph)
-        rho = math.atan2(T[1], T[0] - b0) - math.atan2(py, px)
-        rho = math.pi - ((math.pi - rho) % (2.0 * math.pi))
-        if not abs(rho) < START_FRACTION * qmax[0]:
+        return _head_joint(obj, qmax, q0, P, phi, j, u)
+    if fam == 2:
+        return _head_bend(obj, l, b0, qmax, q0, T, u)
+    return _head_shift(obj, l, b0, qmax, q0, u)
+
+
+@kernel
+def _head_joint(obj, qmax, q0, P, phi, j, u):
+    """:func:`_scan_head` of family 0 at grid coordinate u."""
+    n = q0.shape[0]
+    q_j = u * START_FRACTION * qmax[j]
+    kappa = q_j - q0[j]
+    # joints j+1 .. rotate rigidly about joint j by kappa
+    ca = math.cos(kappa)
+    sa = math.sin(kappa)
+    rx = P[n - 2, 0] - P[j, 0]
+    ry = P[n - 2, 1] - P[j, 1]
+    px = P[j, 0] + ca * rx - sa * ry
+    py = P[j, 1] + sa * rx + ca * ry
+    phi_prev = phi[n - 3] + kappa
+    base = _combine(obj, 0.0, kappa)
+    return True, base, px, py, phi_prev, kappa
+
+
+@kernel
+def _head_bend(obj, l, b0, qmax, q0, T, u):
+    """:func:`_scan_head` of family 2 at grid coordinate u."""
+    n = q0.shape[0]
+    qmax0 = qmax[0]
+    tx = T[0]
+    ty = T[1]
+    # joints 2..n-2 bent by kappa, joint 1 aiming the chord joint 1 -> joint n-1 at T
+    # total bend up to 1.5 pi: finer steps on long chains
+    kappa = u * min(START_FRACTION * qmax[1], 1.5 * math.pi / (n - 3))
+    px = 0.0
+    py = 0.0
+    ph = 0.0
+    base = 0.0
+    for i in range(n - 2):
+        qi = 0.0 if i == 0 else kappa
+        if not abs(qi) < START_FRACTION * qmax[i]:
             return False, 0.0, 0.0, 0.0, 0.0, kappa
-        cr = math.cos(rho)
-        sr = math.sin(rho)
-        px, py = b0 + cr * px - sr * py, sr * px + cr * py
-        phi_prev = ph + rho
-        base = _combine(obj, 0.0, rho - q0[0])
-        for i in range(1, n - 2):
-            base = _combine(obj, base, kappa - q0[i])
-    else:
-        kappa = u * math.pi / (n - 2)
-        px = b0
-        py = 0.0
-        ph = 0.0
-        base = 0.0
-        for i in range(n - 2):
-            qi = q0[i] + kappa
-            if not abs(qi) < START_FRACTION * qmax[i]:
-                return False, 0.0, 0.0, 0.0, 0.0, kappa
-            ph += qi
-            px += l[i] * math.cos(ph)
-            py += l[i] * math.sin(ph)
-            base = _combine(obj, base, kappa)
-        phi_prev = ph
+        ph += qi
+        px += l[i] * math.cos(ph)
+        py += l[i] * math.sin(ph)
+    rho = math.atan2(ty, tx - b0) - math.atan2(py, px)
+    rho = math.pi - ((math.pi - rho) % (2.0 * math.pi))
+    if not abs(rho) < START_FRACTION * qmax0:
+        return False, 0.0, 0.0, 0.0, 0.0, kappa
+    cr = math.cos(rho)
+    sr = math.sin(rho)
+    px, py = b0 + cr * px - sr * py, sr * px + cr * py
+    phi_prev = ph + rho
+    base = _combine(obj, 0.0, rho - q0[0])
+    for i in range(1, n - 2):
+        base = _combine(obj, base, kappa - q0[i])
+    return True, base, px, py, phi_prev, kappa
+
+
+@kernel
+def _head_shift(obj, l, b0, qmax, q0, u):
+    """:func:`_scan_head` of family 1 at grid coordinate u."""
+    n = q0.shape[0]
+    kappa = u * math.pi / (n - 2)
+    px = b0
+    py = 0.0
+    ph = 0.0
+    base = 0.0
+    for i in range(n - 2):
+        qi = q0[i] + kappa
+        if not abs(qi) < START_FRACTION * qmax[i]:
+            return False, 0.0, 0.0, 0.0, 0.0, kappa
+        ph += qi
+        px += l[i] * math.cos(ph)
+        py += l[i] * math.sin(ph)
+        base = _combine(obj, base, kappa)
+    phi_prev = ph
     return True, base, px, py, phi_prev, kappa
 
 
@@ -1159,13 +1198,19 @@ def _scan_complete(obj, l, qmax, q0, T, base, px, py, phi_prev, elbow):
     """A scanned head completed by eq. (7) on one elbow: (value, q_{n-1}, q_n), value inf
     where the completion does not exist or leaves START_FRACTION of the bounds."""
     n = q0.shape[0]
-    ok, qa, qb = _two_link(l[n - 2], l[n - 1], px, py, phi_prev, T, elbow)
+    la = l[n - 2]
+    lb = l[n - 1]
+    qmax_a = qmax[n - 2]
+    qmax_b = qmax[n - 1]
+    q0_a = q0[n - 2]
+    q0_b = q0[n - 1]
+    ok, qa, qb = _two_link(la, lb, px, py, phi_prev, T[0], T[1], elbow)
     if not ok:
         return np.inf, 0.0, 0.0
-    if not (abs(qa) < START_FRACTION * qmax[n - 2] and abs(qb) < START_FRACTION * qmax[n - 1]):
+    if not (abs(qa) < START_FRACTION * qmax_a and abs(qb) < START_FRACTION * qmax_b):
         return np.inf, 0.0, 0.0
-    v = _combine(obj, base, qa - q0[n - 2])
-    v = _combine(obj, v, qb - q0[n - 1])
+    v = _combine(obj, base, qa - q0_a)
+    v = _combine(obj, v, qb - q0_b)
     return v, qa, qb
 
 
@@ -1209,9 +1254,17 @@ def target_starts(obj, l, b0, qmax, q0, T, starts, valid):
             # joints spread evenly over 0 .. n-3
             j = (jj * (n_free - 1)) // (n_lines - 1) if n_lines > 1 else 0
             for s in range(SCAN_VALUES):
-                ok_s, base_s, px_s, py_s, phi_s, _kappa = _scan_head(
-                    obj, l, b0, qmax, q0, T, P, phi, fam, j, s
-                )
+                # _scan_head's dispatch written out: a call of it per value would cost the
+                # reference counts of its array arguments (see above)
+                u = _grid_u(s)
+                if fam == 0:
+                    ok_s, base_s, px_s, py_s, phi_s, _kappa = _head_joint(
+                        obj, qmax, q0, P, phi, j, u
+                    )
+                elif fam == 2:
+                    ok_s, base_s, px_s, py_s, phi_s, _kappa = _head_bend(obj, l, b0, qmax, q0, T, u)
+                else:
+                    ok_s, base_s, px_s, py_s, phi_s, _kappa = _head_shift(obj, l, b0, qmax, q0, u)
                 head_ok[s] = ok_s
                 head_base[s] = base_s
                 head_px[s] = px_s
