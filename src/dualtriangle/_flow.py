@@ -382,40 +382,34 @@ def _finish(table, rest, fx, fy, lim, q, held, side, g_abs, g, H):
     return AT_STOP, 0
 
 
-# inlined (into the flow's step and _eigenvalues): a separate call adjusts the reference counts
-# of the three arrays it writes, every step
-@inlined_kernel
-def _jacobi(H, idx, m, A, lam, V):
-    """Eigen-decomposition ``H[idx, idx] = V diag(lam) V^T`` (m x m) by cyclic Jacobi
-    rotations (A is work): accurate to rounding for the small symmetric matrices of a chain.
-
-    H must be exactly symmetric (the chain's Hessians are: both triangles are written with the
-    same number): a rotation then keeps A exactly symmetric, so each entry pair is computed
-    once, with the bits of the whole-matrix update ``A J``, then ``J^T (A J)``
-    (tests/test_flow.py checks them against that update written out in plain Python).
-    """
+@kernel
+def _jacobi_planes(H, idx, m, work, pa, pv, lam):
+    """:func:`_jacobi` with ``A = work[pa]`` and ``V = work[pv]`` (planes of one (k, n, n) work
+    block, indexed in place): every array is an argument, used to the end, and no view is
+    taken, so the step pays no reference count for it (a separate call, not inlined: an
+    inlined kernel's arguments are copies that numba counts, every step)."""
     for i in range(m):
         for j in range(m):
-            A[i, j] = H[idx[i], idx[j]]
-            V[i, j] = 1.0 if i == j else 0.0
+            work[pa, i, j] = H[idx[i], idx[j]]
+            work[pv, i, j] = 1.0 if i == j else 0.0
     for _sweep in range(64):
         off = 0.0
         diag = 0.0
         for i in range(m):
-            diag += A[i, i] * A[i, i]
+            diag += work[pa, i, i] * work[pa, i, i]
             for j in range(i + 1, m):
-                off += A[i, j] * A[i, j]
+                off += work[pa, i, j] * work[pa, i, j]
         # converged when the off-diagonal part is below rounding of the diagonal (each
         # rotation zeroes its entry exactly; the others shrink quadratically per sweep)
         if off <= (_EPS * _EPS) * diag:
             break
         for p in range(m - 1):
             for r in range(p + 1, m):
-                apr = A[p, r]
+                apr = work[pa, p, r]
                 if apr == 0.0:
                     continue
-                app = A[p, p]
-                arr = A[r, r]
+                app = work[pa, p, p]
+                arr = work[pa, r, r]
                 theta = (arr - app) / (2.0 * apr)
                 sign = 1.0 if theta >= 0.0 else -1.0
                 a = abs(theta)
@@ -434,35 +428,56 @@ def _jacobi(H, idx, m, A, lam, V):
                 # the same products), so each pair is computed once
                 for k in range(m):
                     if k != p and k != r:
-                        akp = A[k, p]
-                        akr = A[k, r]
-                        A[k, p] = A[p, k] = cos * akp - sin * akr
-                        A[k, r] = A[r, k] = sin * akp + cos * akr
+                        akp = work[pa, k, p]
+                        akr = work[pa, k, r]
+                        work[pa, k, p] = work[pa, p, k] = cos * akp - sin * akr
+                        work[pa, k, r] = work[pa, r, k] = sin * akp + cos * akr
                 # the (p, r) block: A J (columns p, r), then J^T of that (rows p, r)
                 bpp = cos * app - sin * apr
                 bpr = sin * app + cos * apr
                 brp = cos * apr - sin * arr
                 brr = sin * apr + cos * arr
-                A[p, p] = cos * bpp - sin * brp
-                A[r, r] = sin * bpr + cos * brr
-                A[p, r] = 0.0  # what the rotation makes of it, exactly
-                A[r, p] = 0.0
+                work[pa, p, p] = cos * bpp - sin * brp
+                work[pa, r, r] = sin * bpr + cos * brr
+                work[pa, p, r] = 0.0  # what the rotation makes of it, exactly
+                work[pa, r, p] = 0.0
                 for k in range(m):
-                    vkp = V[k, p]
-                    vkr = V[k, r]
-                    V[k, p] = cos * vkp - sin * vkr
-                    V[k, r] = sin * vkp + cos * vkr
+                    vkp = work[pv, k, p]
+                    vkr = work[pv, k, r]
+                    work[pv, k, p] = cos * vkp - sin * vkr
+                    work[pv, k, r] = sin * vkp + cos * vkr
     for i in range(m):
-        lam[i] = A[i, i]
+        lam[i] = work[pa, i, i]
+
+
 
 
 @kernel
-def _eigenvalues(H, eig, A, V):
-    """The eigenvalues of the whole (n, n) H into eig, ascending (Jacobi, then sorted; A and V
-    (n, n) are work)."""
+def _jacobi(H, idx, m, A, lam, V):
+    """Eigen-decomposition ``H[idx, idx] = V diag(lam) V^T`` (m x m) by cyclic Jacobi
+    rotations (A is work): accurate to rounding for the small symmetric matrices of a chain.
+
+    H must be exactly symmetric (the chain's Hessians are: both triangles are written with the
+    same number): a rotation then keeps A exactly symmetric, so each entry pair is computed
+    once, with the bits of the whole-matrix update ``A J``, then ``J^T (A J)``
+    (tests/test_flow.py checks them against that update written out in plain Python).
+    """
+    n = A.shape[0]
+    work = np.empty((2, n, n))
+    _jacobi_planes(H, idx, m, work, 0, 1, lam)
+    for i in range(m):
+        for j in range(m):
+            A[i, j] = work[0, i, j]
+            V[i, j] = work[1, i, j]
+
+
+@kernel
+def _eigenvalues(H, eig, work, pa, pv):
+    """The eigenvalues of the whole (n, n) H into eig, ascending (Jacobi, then sorted; the
+    planes pa and pv of ``work`` (k, n, n) are work)."""
     n = H.shape[0]
     idx = np.arange(n)
-    _jacobi(H, idx, n, A, eig, V)
+    _jacobi_planes(H, idx, n, work, pa, pv, eig)
     for i in range(1, n):  # insertion sort: n is small
         x = eig[i]
         j = i - 1
@@ -519,7 +534,7 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
     matrices = np.empty((4, n, n))
     H_t = matrices[0]  # the Hessian at the trial point
     L = matrices[1]  # Cholesky factor
-    A = matrices[2]  # Jacobi work
+    # matrices[2]: Jacobi work (passed whole with its plane numbers: no view, no count)
     V = matrices[3]  # eigenvectors of the free Hessian
     g_release = _RELEASE_FRACTION * g_abs
     nit = 0
@@ -557,7 +572,7 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
             return NOT_SETTLED, nit, t, gn
         # the exact flow of the quadratic model at q, in the eigenbasis of the free Hessian:
         # modal coordinates c_j of the gradient, dq = -V diag(phi(h, lam)) c
-        _jacobi(H, idx, m, A, lam, V)
+        _jacobi_planes(H, idx, m, matrices, 2, 3, lam)
         for j in range(m):
             s = 0.0
             for i in range(m):
@@ -707,7 +722,7 @@ def release(table, links, base, rest, fx, fy, q_start, gtol, q, held, eig, grad,
     if not inside:
         chain_gradient_hessian(table, q, rest, fx, fy, grad, H)
     if _all_finite(grad, H):
-        _eigenvalues(H, eig, matrices[1], matrices[2])
+        _eigenvalues(H, eig, matrices, 1, 2)
     else:
         eig[:] = math.nan
     phi = 0.0
