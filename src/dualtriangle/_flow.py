@@ -75,7 +75,8 @@ benchmark, ~0.8 us per step): the decomposition ~37 % of a release, three sweeps
 rotations each, every rotation a dependent chain of three divisions and two square roots
 (latency-bound, ~125 cycles; the last sweep's rotations, whose square roots round away, take
 the shortcut of ``_SMALL_ANGLE``); libm's sin / cos of the two evaluations ~24 %; reference
-counts of the arrays passed to the evaluations ~9 %.
+counts of the arrays passed to the evaluations ~9 % (since then the step's own counts, those
+of the inlined decomposition's argument copies, are gone: :func:`_jacobi_planes`).
 
 End of a release (the semantics of ``statics.simulate``)
 ---------------------------------------------------------
@@ -102,7 +103,7 @@ import math
 
 import numpy as np
 
-from ._jit import inlined_kernel, kernel, parallel_kernel, prange
+from ._jit import kernel, parallel_kernel, prange
 from ._statics_kernels import CC, K1, K2, LINK, QH, chain_gradient, chain_gradient_hessian
 
 __all__ = [
@@ -450,8 +451,6 @@ def _jacobi_planes(H, idx, m, work, pa, pv, lam):
         lam[i] = work[pa, i, i]
 
 
-
-
 @kernel
 def _jacobi(H, idx, m, A, lam, V):
     """Eigen-decomposition ``H[idx, idx] = V diag(lam) V^T`` (m x m) by cyclic Jacobi
@@ -461,6 +460,9 @@ def _jacobi(H, idx, m, A, lam, V):
     same number): a rotation then keeps A exactly symmetric, so each entry pair is computed
     once, with the bits of the whole-matrix update ``A J``, then ``J^T (A J)``
     (tests/test_flow.py checks them against that update written out in plain Python).
+
+    The rotations are :func:`_jacobi_planes`'s (the kernel the flow calls), here on a work
+    block of its own whose planes are copied out to A and V (m x m).
     """
     n = A.shape[0]
     work = np.empty((2, n, n))
