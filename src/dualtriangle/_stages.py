@@ -40,7 +40,14 @@ import math
 import numpy as np
 
 from . import segment
-from ._jit import PARALLEL_MIN_ROWS, kernel, parallel_chunks, parallel_kernel, prange
+from ._jit import (
+    PARALLEL_MIN_ROWS,
+    inlined_kernel,
+    kernel,
+    parallel_chunks,
+    parallel_kernel,
+    prange,
+)
 from ._statics_kernels import (
     L0,
     LINK,
@@ -161,7 +168,7 @@ T_DK = 3  # dK_i/dDelta
 TERMS = 4
 
 
-@kernel
+@inlined_kernel
 def link_terms(table, q, cphi, sphi):
     """``l_j cos phi_j`` and ``l_j sin phi_j`` (n,) with ``phi_j = q_1 + ... + q_j``."""
     phi = 0.0
@@ -171,7 +178,7 @@ def link_terms(table, q, cphi, sphi):
         sphi[j] = table[j, LINK] * math.sin(phi)
 
 
-@kernel
+@inlined_kernel
 def _torques_from_links(cphi, sphi, fx, fy, tau):
     U = 0.0
     W = 0.0
@@ -191,7 +198,7 @@ def torques(table, q, fx, fy, tau):
     _torques_from_links(cphi, sphi, fx, fy, tau)
 
 
-@kernel
+@inlined_kernel
 def _hessian_from_stiffness(cphi, sphi, fx, fy, stiff, H):
     """``H_ab = K_a [a = b] + Fx U_m + Fy W_m``, ``m = max(a, b)``, into H (n, n): the Hessian
     of :func:`_statics_kernels.chain_gradient_hessian` (the same operations) from the
@@ -208,7 +215,7 @@ def _hessian_from_stiffness(cphi, sphi, fx, fy, stiff, H):
         H[m, m] = load + stiff[m]
 
 
-@kernel
+@inlined_kernel
 def control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded):
     """Eq. (5) for every segment with ``M_ext = tau_i``; returns ``(code, segment)``.
 
@@ -356,6 +363,12 @@ def symmetric_eigen(A, w, V, vectors):
                     V[r, k + 1] = vp
 
 
+# symmetric_eigen inlined into the per-row kernels of the batches (_after_ik_into,
+# _pencil_margin_into): the same code, compiled into its caller (no call, the ``vectors``
+# branch decided at compile time); the same bits (_jit.inlined_kernel)
+_symmetric_eigen_inlined = inlined_kernel(symmetric_eigen.py_func)
+
+
 # --------------------------------------------------------------------------------------
 # load margin
 
@@ -456,12 +469,56 @@ def _pencil_margin(table, singular, fx, fy, cphi, sphi, tau, unloaded, failing, 
     """:func:`load_margin_bounded` from the link terms, torques and unloaded segment terms at
     the configuration (``failing``: already known to fail, e.g. beyond a limit)."""
     n = cphi.shape[0]
-    dlo = np.empty(n)
-    dhi = np.empty(n)
-    D0 = np.empty(n)
-    D1 = np.empty(n)
-    H1 = np.empty((n, n))
-    A = np.empty((n, n))  # H(1) = H0 + H1
+    return _pencil_margin_into(
+        table,
+        singular,
+        fx,
+        fy,
+        cphi,
+        sphi,
+        tau,
+        unloaded,
+        failing,
+        lmin,
+        lmax,
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty((n, n)),
+    )
+
+
+@inlined_kernel
+def _pencil_margin_into(
+    table,
+    singular,
+    fx,
+    fy,
+    cphi,
+    sphi,
+    tau,
+    unloaded,
+    failing,
+    lmin,
+    lmax,
+    dlo,
+    dhi,
+    D0,
+    D1,
+    w,
+    H1,
+    A,
+    V,
+):
+    """:func:`_pencil_margin` in the scratch ``dlo, dhi, D0, D1, w`` (n,) and ``H1, A, V``
+    (n, n), all overwritten: a batch allocates them once for all its rows (14 allocations per
+    row cost more than the arithmetic at n = 3); the same operations in the same order."""
+    n = cphi.shape[0]
+    # A: H(1) = H0 + H1, then V^T H1; V: the eigenvectors of H(1); w: eigenvalues
     U = 0.0
     W = 0.0
     for m in range(n - 1, -1, -1):
@@ -487,9 +544,7 @@ def _pencil_margin(table, singular, fx, fy, cphi, sphi, tau, unloaded, failing, 
         d1 = D0[m] + D1[m]  # Delta at lambda = 1 at or beyond a bound (defaults: abs(d1) >= L0)
         if d1 >= dhi[m] or d1 <= dlo[m]:
             failing = True
-    w = np.empty(n)
-    V = np.empty((n, n))
-    symmetric_eigen(A, w, V, True)
+    _symmetric_eigen_inlined(A, w, V, True)
     if not math.isfinite(w[0]):
         return np.nan
     if failing or w[0] <= 0.0:
@@ -508,7 +563,7 @@ def _pencil_margin(table, singular, fx, fy, cphi, sphi, tau, unloaded, failing, 
             for k in range(n):
                 s += A[a, k] * V[k, b]
             H1[a, b] = s / (math.sqrt(w[a]) * math.sqrt(w[b]))
-    symmetric_eigen(H1, w, V, False)
+    _symmetric_eigen_inlined(H1, w, V, False)
     nu_min = w[0]
     nu_big = max(abs(w[0]), abs(w[n - 1]))
     margin = np.inf
@@ -548,22 +603,78 @@ def after_ik_bounded(table, singular, q, fx, fy, lmin, lmax, tau, delta, rest, e
     of an ok target (inf: never; NaN where not evaluated).
     """
     n = q.shape[0]
-    cphi = np.empty(n)
-    sphi = np.empty(n)
+    return _after_ik_into(
+        table,
+        singular,
+        q,
+        fx,
+        fy,
+        lmin,
+        lmax,
+        tau,
+        delta,
+        rest,
+        eig,
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+        np.empty((n, TERMS)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty((n, n)),
+    )
+
+
+@inlined_kernel
+def _after_ik_into(
+    table,
+    singular,
+    q,
+    fx,
+    fy,
+    lmin,
+    lmax,
+    tau,
+    delta,
+    rest,
+    eig,
+    cphi,
+    sphi,
+    stiff,
+    seg_code,
+    unloaded,
+    H,
+    dlo,
+    dhi,
+    D0,
+    D1,
+    w,
+    H1,
+    A,
+    V,
+):
+    """:func:`after_ik_bounded` in scratch arrays, all overwritten: ``cphi, sphi, stiff,
+    seg_code`` (n,) (``seg_code`` int64), ``unloaded`` (n, TERMS), ``H`` (n, n) and those of
+    :func:`_pencil_margin_into`, which a batch allocates once for all its rows; the same
+    operations in the same order."""
+    n = q.shape[0]
     link_terms(table, q, cphi, sphi)
     _torques_from_links(cphi, sphi, fx, fy, tau)
-    stiff = np.empty(n)
-    seg_code = np.empty(n, dtype=np.int64)
-    unloaded = np.empty((n, TERMS))
     code, where = control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded)
     if code != CODE_OK:
         return code, where, False, np.nan
     for i in range(n):
         if not (math.isfinite(tau[i]) and math.isfinite(rest[i, 0]) and math.isfinite(rest[i, 1])):
             return CODE_NONFINITE_CONTROL, i, False, np.nan
-    H = np.empty((n, n))
     _hessian_from_stiffness(cphi, sphi, fx, fy, stiff, H)
-    symmetric_eigen(H, eig, H, False)  # no vectors: the V argument is not touched
+    _symmetric_eigen_inlined(H, eig, H, False)  # no vectors: the V argument is not touched
     stable = eig[0] > 0.0
     for i in range(n):
         if not math.isfinite(eig[i]):
@@ -573,7 +684,27 @@ def after_ik_bounded(table, singular, q, fx, fy, lmin, lmax, tau, delta, rest, e
     if fx == 0.0 and fy == 0.0:
         return CODE_OK, -1, True, np.inf  # load_margin_one's "never"
     # the margin of load_margin_one from the terms at hand (q is inside the limits here)
-    margin = _pencil_margin(table, singular, fx, fy, cphi, sphi, tau, unloaded, False, lmin, lmax)
+    margin = _pencil_margin_into(
+        table,
+        singular,
+        fx,
+        fy,
+        cphi,
+        sphi,
+        tau,
+        unloaded,
+        False,
+        lmin,
+        lmax,
+        dlo,
+        dhi,
+        D0,
+        D1,
+        w,
+        H1,
+        A,
+        V,
+    )
     return CODE_OK, -1, True, margin
 
 
@@ -591,9 +722,49 @@ def after_ik_bounded(table, singular, q, fx, fy, lmin, lmax, tau, delta, rest, e
 def _after_ik_rows(
     lo, hi, table, singular, q, F, tau, delta, rest, eig, code, where, stable, margin, lmin, lmax
 ):
+    # the per-row scratch of _after_ik_into, once for the whole range of rows
+    n = q.shape[1]
+    cphi = np.empty(n)
+    sphi = np.empty(n)
+    stiff = np.empty(n)
+    seg_code = np.empty(n, dtype=np.int64)
+    unloaded = np.empty((n, TERMS))
+    H = np.empty((n, n))
+    dlo = np.empty(n)
+    dhi = np.empty(n)
+    D0 = np.empty(n)
+    D1 = np.empty(n)
+    w = np.empty(n)
+    H1 = np.empty((n, n))
+    A = np.empty((n, n))
+    V = np.empty((n, n))
     for j in range(lo, hi):
-        c, s, ok, m = after_ik_bounded(
-            table, singular, q[j], F[j, 0], F[j, 1], lmin, lmax, tau[j], delta[j], rest[j], eig[j]
+        c, s, ok, m = _after_ik_into(
+            table,
+            singular,
+            q[j],
+            F[j, 0],
+            F[j, 1],
+            lmin,
+            lmax,
+            tau[j],
+            delta[j],
+            rest[j],
+            eig[j],
+            cphi,
+            sphi,
+            stiff,
+            seg_code,
+            unloaded,
+            H,
+            dlo,
+            dhi,
+            D0,
+            D1,
+            w,
+            H1,
+            A,
+            V,
         )
         code[j] = c
         where[j] = s
