@@ -515,8 +515,9 @@ def _pencil_margin_into(
     V,
 ):
     """:func:`_pencil_margin` in the scratch ``dlo, dhi, D0, D1, w`` (n,) and ``H1, A, V``
-    (n, n), all overwritten: a batch allocates them once for all its rows (14 allocations per
-    row cost more than the arithmetic at n = 3); the same operations in the same order."""
+    (n, n), all overwritten, which a batch allocates once for all its rows; the same operations
+    in the same order. Inlined into its callers: a separate call per row, with its reference
+    counts, and the allocations were ~20 % of after_ik_batch at n = 3 (NOTES-stages2)."""
     n = cphi.shape[0]
     # A: H(1) = H0 + H1, then V^T H1; V: the eigenvectors of H(1); w: eigenvalues
     U = 0.0
@@ -722,7 +723,8 @@ def _after_ik_into(
 def _after_ik_rows(
     lo, hi, table, singular, q, F, tau, delta, rest, eig, code, where, stable, margin, lmin, lmax
 ):
-    # the per-row scratch of _after_ik_into, once for the whole range of rows
+    # the per-row scratch of _after_ik_into, once for the whole range of rows (overwritten by
+    # every row, so each row's answer is after_ik_bounded's)
     n = q.shape[1]
     cphi = np.empty(n)
     sphi = np.empty(n)
