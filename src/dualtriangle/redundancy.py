@@ -433,8 +433,9 @@ def _fmt_list(v: list[float]) -> str:
     return "[" + ", ".join(map(_FMT_17G, v)) + "]"
 
 
-def _joint_limits_message(where: str, limits) -> str:
-    return f"{where} is reachable only with some |q_i| at or beyond the joint limits {_fmt(limits)}"
+def _joint_limits_message(where: str, limits_text: str) -> str:
+    """``joint_limits`` of a target of an exact objective; ``limits_text`` is ``_fmt(limits)``."""
+    return f"{where} is reachable only with some |q_i| at or beyond the joint limits {limits_text}"
 
 
 _N3_CONSTANTS: dict[int, tuple] = {}
@@ -487,7 +488,7 @@ def _ik_n3_one(arm, t, q0, objective, G) -> IKResult | None:
         base, scale, LIMIT_MARGIN, q, ep,
     )  # fmt: skip
     found = f == f  # not NaN
-    message = "" if found else _joint_limits_message(f"target {_fmt(t)}", limits)
+    message = "" if found else _joint_limits_message(f"target {_fmt(t)}", _fmt(limits))
     return IKResult(
         q=q,
         objective=objective,
@@ -710,9 +711,7 @@ class _Failures:
                 f"{_fmt_list(self.q[j].tolist())}, at or beyond the joint limits "
                 f"|q_i| < {self.limits_text}"
             )
-        return f"{where} is reachable only with some |q_i| at or beyond the joint limits " + (
-            self.limits_text
-        )
+        return _joint_limits_message(where, self.limits_text)
 
     def messages(self, shape: tuple[int, ...]) -> np.ndarray:
         """Every target's message, ``""`` where ok: an object array of the batch ``shape``."""
