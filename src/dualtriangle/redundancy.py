@@ -438,14 +438,36 @@ def _joint_limits_message(where: str, limits_text: str) -> str:
     return f"{where} is reachable only with some |q_i| at or beyond the joint limits {limits_text}"
 
 
-_N3_CONSTANTS: dict[int, tuple] = {}
+@dataclass(frozen=True)
+class _OneTarget:
+    """An arm's constants for :func:`ik` of one target (:func:`_ik_n3_one`,
+    :func:`_ik_general_one`), made once per arm (Manipulator is frozen: :func:`_one_target`).
+
+    ``links``, ``limits``: the arm's arrays (read only); ``lim``: the limits as floats;
+    ``r_lo``, ``r_hi``: the reach bounds ``r_min - tol``, ``r_max + tol`` as ik computes them;
+    ``base``: b1; ``scale``: b; ``l``, ``b0``, ``qmax``: the compiled n >= 4 solver's form
+    (:func:`_chain_arrays`); ``tol``: the reach tolerance REACH_TOL b.
+    """
+
+    links: np.ndarray
+    limits: np.ndarray
+    lim: tuple[float, ...]
+    r_lo: float
+    r_hi: float
+    base: float
+    scale: float
+    l: np.ndarray
+    b0: float
+    qmax: np.ndarray
+    tol: float
 
 
-def _n3_constants(arm):
-    """The arm's constants of :func:`_ik_n3_one`, cached per arm (Manipulator is frozen):
-    link lengths and joint limits (arrays, read only by the kernel), the limits as floats,
-    the reach bounds ``rmin - tol``, ``rmax + tol`` as ik computes them, b1 and b."""
-    hit = _N3_CONSTANTS.get(id(arm))
+_ONE_TARGET: dict[int, tuple[weakref.ref, _OneTarget]] = {}
+
+
+def _one_target(arm) -> _OneTarget:
+    """:class:`_OneTarget` of ``arm``, cached per arm (at most 64 arms)."""
+    hit = _ONE_TARGET.get(id(arm))
     if hit is not None and hit[0]() is arm:
         return hit[1]
     links = arm.link_lengths
@@ -453,41 +475,41 @@ def _n3_constants(arm):
     total = float(links.sum())
     rmin, rmax = max(0.0, 2.0 * float(links.max()) - total), total
     tol = REACH_TOL * arm.length_scale
-    value = (
-        links,
-        limits,
-        tuple(limits.tolist()),
-        rmin - tol,
-        rmax + tol,
-        float(arm.base_offset),
-        float(arm.length_scale),
+    l, b0, qmax, _ = _chain_arrays(arm)
+    value = _OneTarget(
+        links=links,
+        limits=limits,
+        lim=tuple(limits.tolist()),
+        r_lo=rmin - tol,
+        r_hi=rmax + tol,
+        base=float(arm.base_offset),
+        scale=float(arm.length_scale),
+        l=l,
+        b0=float(b0),
+        qmax=qmax,
+        tol=tol,
     )
-    if len(_N3_CONSTANTS) >= 64:
-        _N3_CONSTANTS.clear()
-    _N3_CONSTANTS[id(arm)] = (weakref.ref(arm), value)
+    if len(_ONE_TARGET) >= 64:
+        _ONE_TARGET.clear()
+    _ONE_TARGET[id(arm)] = (weakref.ref(arm), value)
     return value
 
 
-def _ik_n3_one(arm, t, q0, objective, G) -> IKResult | None:
-    """:func:`ik` for one target, n = 3, an exact objective: Python scalars around one kernel
-    call. None where q0 is beyond the limits or the target unreachable (ik's general path
-    reports those; it does not solve them).
-    """
-    links, limits, lim, lo, hi, base, scale = _n3_constants(arm)
-    a0, a1, a2 = q0.tolist()
-    if not (abs(a0) < lim[0] and abs(a1) < lim[1] and abs(a2) < lim[2]):
+def _reachable_one(c: _OneTarget, t: np.ndarray, q0: np.ndarray) -> tuple[float, float] | None:
+    """The target as Python floats where q0 is within the limits and the target reachable
+    (ik's first two checks, the same arithmetic); None otherwise (ik's general path reports
+    those)."""
+    if not all(abs(a) < b for a, b in zip(q0.tolist(), c.lim, strict=True)):
         return None
     tx, ty = t.tolist()  # Python floats: the same float64 arithmetic without numpy scalars
-    r = np.hypot(tx - base, ty)
-    if not (lo <= r <= hi):
+    r = np.hypot(tx - c.base, ty)
+    if not (c.r_lo <= r <= c.r_hi):
         return None
-    q = np.empty(3)
-    ep = np.empty(2)
-    f, terr = _n3.solve_one(
-        tx, ty, _n3.OBJECTIVE_CODES[objective], q0, _s_grid(G), links, limits,
-        base, scale, LIMIT_MARGIN, q, ep,
-    )  # fmt: skip
-    found = f == f  # not NaN
+    return tx, ty
+
+
+def _one_result(t, q0, objective, q, f, ep, terr, branch, found, limits) -> IKResult:
+    """The IKResult of one target of an exact objective, found or ``joint_limits``."""
     message = "" if found else _joint_limits_message(f"target {_fmt(t)}", _fmt(limits))
     return IKResult(
         q=q,
@@ -495,7 +517,7 @@ def _ik_n3_one(arm, t, q0, objective, G) -> IKResult | None:
         objective_value=f,
         endpoint=ep,
         target_error=terr,
-        branch=(1 if q[2] >= 0 else -1) if found else 0,
+        branch=branch,
         success=found,
         status=OK if found else _STATUSES[_JOINT_LIMITS],
         message=message,
@@ -503,6 +525,55 @@ def _ik_n3_one(arm, t, q0, objective, G) -> IKResult | None:
         target=t,
         q0=q0,
     )
+
+
+def _ik_n3_one(arm, t, q0, objective, G) -> IKResult | None:
+    """:func:`ik` for one target, n = 3, an exact objective: Python scalars around one kernel
+    call. None where q0 is beyond the limits or the target unreachable (ik's general path
+    reports those; it does not solve them).
+    """
+    c = _one_target(arm)
+    point = _reachable_one(c, t, q0)
+    if point is None:
+        return None
+    q = np.empty(3)
+    ep = np.empty(2)
+    f, terr = _n3.solve_one(
+        point[0], point[1], _n3.OBJECTIVE_CODES[objective], q0, _s_grid(G), c.links, c.limits,
+        c.base, c.scale, LIMIT_MARGIN, q, ep,
+    )  # fmt: skip
+    found = f == f  # not NaN
+    branch = (1 if q[2] >= 0 else -1) if found else 0
+    return _one_result(t, q0, objective, q, f, ep, terr, branch, found, c.limits)
+
+
+def _ik_general_one(arm, t, q0, objective) -> IKResult | None:
+    """:func:`ik` for one target, n >= 4, an exact objective, no progress: one call of the
+    compiled solver (:func:`_solve_general`'s single-target case) and the same numpy
+    arithmetic for f, p(q) and |p(q) - T| as the batch path (so the same bits), without the
+    batch path's arrays of statuses and messages. None where q0 is beyond the limits or the
+    target unreachable (ik's general path reports those).
+    """
+    from . import _chain_ik as ck
+
+    c = _one_target(arm)
+    if _reachable_one(c, t, q0) is None:
+        return None
+    q = np.full((1, arm.n), np.nan)
+    found = bool(
+        ck.solve_target(
+            ck.OBJECTIVE_CODES[objective], c.l, c.b0, c.qmax, c.limits, q0,
+            np.ascontiguousarray(t, dtype=float) / c.scale, c.tol / c.scale, q[0],
+        )[0]
+    )  # fmt: skip
+    if not found:
+        q[:] = np.nan
+        nan2 = np.full(2, np.nan)
+        return _one_result(t, q0, objective, q[0], math.nan, nan2, math.nan, 0, False, c.limits)
+    f = float(objective_value(objective, q, q0)[0])
+    ep = _endpoint(c.links, c.base, q)
+    terr = float(np.hypot(ep[:, 0] - t[0], ep[:, 1] - t[1])[0])
+    return _one_result(t, q0, objective, q[0], f, ep[0], terr, 0, True, c.limits)
 
 
 # ik's statuses, indexed by a small integer per target (0 = ok)
@@ -739,10 +810,13 @@ def _ik_checked(
     T = T.reshape(-1, 2)
     n = arm.n
     N = len(T)
-    if single and n == 3 and objective != "linearized":
-        res = _ik_n3_one(arm, T[0], q0, objective, G)
-        if res is not None:
-            return res
+    if single and objective != "linearized" and (n == 3 or (n >= 4 and progress is None)):
+        # one target: Python scalars around one kernel call (same bits as the batch path)
+        one = _ik_n3_one(arm, T[0], q0, objective, G) if n == 3 else None
+        if n >= 4:
+            one = _ik_general_one(arm, T[0], q0, objective)
+        if one is not None:
+            return one
     limits = arm.joint_limits
     links = arm.link_lengths
     base = float(arm.base_offset)
