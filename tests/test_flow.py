@@ -376,3 +376,73 @@ def test_jacobi_shortcut_range_gives_the_general_formulas_bits():
             assert (tan, cos, tan * cos) == (sign / (a + a), 1.0, sign / (a + a))
     theta = 2.0**512
     assert 1.0 / (theta + math.sqrt(theta * theta + 1.0)) == 0.0 != 1.0 / (theta + theta)
+
+
+def test_step_jacobi_is_accurate_to_rounding_cold_and_warm():
+    # the step's decomposition (_jacobi_step: multiplied-out rotation formulas, optionally
+    # started from a nearby eigenbasis) against LAPACK: eigenvalues, orthogonality and
+    # reconstruction to rounding, on the cases of the textbook test and on warm starts from the
+    # eigenvectors of a nearby matrix (as the flow's next step has them)
+    from dualtriangle import _flow
+
+    rng = np.random.default_rng(12)
+    for H in _symmetric_cases(rng):
+        m = len(H)
+        idx = np.arange(m)
+        size = max(np.max(np.abs(H)), 1e-300)
+        work = np.empty((3, m, m))
+        lam = np.empty(m)
+        _flow._jacobi_step(H, idx, m, work, 0, 1, 2, lam, False)
+        starts = [work[1].copy()]
+        # a nearby matrix's basis: the decomposition of H plus a small symmetric change
+        X = rng.normal(size=(m, m))
+        H2 = H + 1e-3 * size * (X + X.T)
+        _flow._jacobi_step(H2, idx, m, work, 0, 1, 2, lam, False)
+        starts.append(work[1].copy())
+        for V0 in [None, *starts]:
+            if V0 is not None:
+                work[1] = V0
+            _flow._jacobi_step(H, idx, m, work, 0, 1, 2, lam, V0 is not None)
+            V = work[1]
+            assert np.max(np.abs(np.sort(lam) - np.linalg.eigvalsh(H))) <= 1e-14 * size
+            assert np.max(np.abs(V.T @ V - np.eye(m))) <= 1e-14
+            assert np.max(np.abs((V * lam) @ V.T - H)) <= 1e-14 * size
+    # the free joints only (a held joint left out): the decomposition of H[idx, idx]
+    X = rng.normal(size=(4, 4))
+    H = X + X.T
+    idx = np.array([0, 2, 3, -1])
+    work = np.empty((3, 4, 4))
+    lam = np.empty(4)
+    _flow._jacobi_step(H, idx, 3, work, 0, 1, 2, lam, False)
+    sub = H[np.ix_([0, 2, 3], [0, 2, 3])]
+    assert np.max(np.abs(np.sort(lam[:3]) - np.linalg.eigvalsh(sub))) <= 1e-14 * np.max(abs(sub))
+
+
+def test_step_jacobi_rotation_formulas():
+    # the multiplied-out rotation of _jacobi_step: tan = sign(d) e / (|d| + R), cos =
+    # sqrt((|d| + R) / (2 R)) is the textbook rotation (the same angle to rounding), and for
+    # |e| <= _TINY_ROTATION |d| it is exactly (e / (2 d), 1): fl(d^2 + e^2) = fl(d^2)
+    from dualtriangle import _flow
+
+    rng = np.random.default_rng(6)
+    for _ in range(20000):
+        d, e = rng.normal(size=2) * 10.0 ** rng.uniform(-6, 6, 2)
+        R = math.sqrt(d * d + e * e)
+        u = abs(d) + R
+        tan = (e if d >= 0.0 else -e) / u
+        cos = math.sqrt(u / (R + R))
+        theta = d / e
+        t_ref = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+        assert abs(tan - t_ref) <= 1e-15 * abs(t_ref)
+        assert abs(cos - 1.0 / math.sqrt(t_ref * t_ref + 1.0)) <= 1e-15
+        # the rotation zeroes the pair: (c^2 - s^2) a_pr + c s (a_pp - a_rr) = 0 to rounding
+        s = tan * cos
+        apr = 0.5 * e
+        assert abs((cos * cos - s * s) * apr - cos * s * d) <= 2e-15 * max(abs(d), abs(e))
+    lo = _flow._TINY_ROTATION
+    for _ in range(20000):
+        d = rng.normal() * 10.0 ** rng.uniform(-100, 100)
+        e = d * lo * rng.uniform(-1.0, 1.0)
+        R = math.sqrt(d * d + e * e)
+        u = abs(d) + R
+        assert ((e if d >= 0.0 else -e) / u, math.sqrt(u / (R + R))) == (e / (d + d), 1.0)

@@ -62,21 +62,19 @@ the two-segment chain); tests/test_flow.py checks 1e-3 .. 1e-5 rad against the r
 
 What a step costs
 -----------------
-One eigen-decomposition of the free Hessian (:func:`_jacobi`), the gradient alone at the
-exponential-Euler point (:func:`_statics_kernels.chain_gradient`, the same operations and bits
-as the full evaluation's gradient: the remainder needs nothing else) and the gradient and
-Hessian at the corrected point (the next step's model); a refused step reuses the
-decomposition. The paper arm's releases of issue 9's benchmark take about 25 accepted steps
-(0.3 refused ones, all by the trust region, which cost no evaluation) and 2-3 Newton
-iterations; the step count is set by ``_STEP_TOL`` (measured, with the trust region only where
-the free Hessian is not positive definite: ~15 steps at 1e-4, ~9-12 at 1e-3), which the
-regression fixtures (nit and every bit of q) fix as it is. Measured (perf, 10k releases of the
-benchmark, ~0.8 us per step): the decomposition ~37 % of a release, three sweeps of three
-rotations each, every rotation a dependent chain of three divisions and two square roots
-(latency-bound, ~125 cycles; the last sweep's rotations, whose square roots round away, take
-the shortcut of ``_SMALL_ANGLE``); libm's sin / cos of the two evaluations ~24 %; reference
-counts of the arrays passed to the evaluations ~9 % (since then the step's own counts, those
-of the inlined decomposition's argument copies, are gone: :func:`_jacobi_planes`).
+One eigen-decomposition of the free Hessian (:func:`_jacobi_step`: cyclic Jacobi started from
+the previous step's eigenbasis, with rotations whose divisions do not wait for each other),
+the gradient alone at the exponential-Euler point (:func:`_statics_kernels.chain_gradient`,
+the same operations and bits as the full evaluation's gradient: the remainder needs nothing
+else) and the gradient and Hessian at the corrected point (the next step's model); a refused
+step reuses the decomposition. The paper arm's releases of issue 9's benchmark take about 23
+accepted steps (a few refused ones, mostly by the trust region, which cost no evaluation) and
+2-3 Newton iterations; the step count is set by ``_STEP_TOL`` (measured, with the trust region
+only where the free Hessian is not positive definite: ~15 steps at 1e-4, ~9-12 at 1e-3), which
+the regression fixtures (nit and every bit of q) fix as it is. Measured (10k releases of the
+benchmark, ~0.7 us per step): the decomposition ~30 % of a release (a cold one, from the
+identity, ~220 ns: three sweeps of three rotations, each rotation a dependent chain of square
+roots and divisions, latency-bound); libm's sincos / cos of the two evaluations ~24 %.
 
 End of a release (the semantics of ``statics.simulate``)
 ---------------------------------------------------------
@@ -138,6 +136,12 @@ _MAX_STEPS = 20000
 _STEP_TOL = 1e-5
 #: Trust region of a flow step (rad, max norm).
 _MAX_DISPLACEMENT = 0.05
+#: Step control (the error is third order in h, hence the cube roots): after an accepted step
+#: h aims at ``_GROWTH_SAFETY^3`` (0.73) of ``_STEP_TOL``, a refused one is retried aiming at
+#: ``_RETRY_SAFETY^3`` (0.51) of it. Only the choice of h: every accepted step meets
+#: ``_STEP_TOL`` whatever these are.
+_GROWTH_SAFETY = 0.9
+_RETRY_SAFETY = 0.8
 #: First step length (time units) of a release, before the step control adapts it.
 _H_START = 1e-2
 #: A held joint is let go when the pull back inside exceeds this fraction of g_abs (not 0: a
@@ -151,6 +155,18 @@ _EPS = 2.220446049250313e-16
 #: ``theta^2`` does not overflow (where it does, the general formulas give tan = 0).
 _SMALL_ANGLE = 2.0**27
 _SMALL_ANGLE_END = 2.0**511
+#: :func:`_jacobi_step`: a rotation with ``|2 a_pr| <= _TINY_ROTATION |a_rr - a_pp|`` is
+#: ``tan = a_pr / (a_rr - a_pp)``, cos = 1 exactly (``(2 a_pr)^2`` is below half an ulp of
+#: ``(a_rr - a_pp)^2`` from 2^-27 down, with a factor 2 of margin), and its closed forms need
+#: ``(a_rr - a_pp)^2 + (2 a_pr)^2`` free of overflow and underflow: the larger term's root within
+#: ``_ROTATION_RANGE_LO .. _ROTATION_RANGE_HI`` (else the textbook formulas).
+_TINY_ROTATION = 2.0**-28
+#: The flow's eigen-decompositions start from the previous step's eigenbasis, and afresh (from
+#: the identity) every _WARM_STEPS of them: the basis is a product of rotations, and its
+#: departure from orthogonality (rounding, ~eps per decomposition) stays below ~16 eps.
+_WARM_STEPS = 16
+_ROTATION_RANGE_LO = 2.0**-450
+_ROTATION_RANGE_HI = 2.0**450
 
 
 @kernel
@@ -452,6 +468,110 @@ def _jacobi_planes(H, idx, m, work, pa, pv, lam):
 
 
 @kernel
+def _jacobi_step(H, idx, m, work, pa, pv, pw, lam, warm):
+    """The step's eigen-decomposition: :func:`_jacobi_planes`'s cyclic sweeps, convergence test
+    and update of A and V, with a shorter dependency chain per rotation (the decomposition is
+    latency-bound: each rotation waits for the previous one).
+
+    With ``d = a_rr - a_pp``, ``e = 2 a_pr``, ``R = sqrt(d^2 + e^2)`` and ``u = |d| + R``, the
+    textbook ``theta = d / e``, ``tan = sign(theta) / (|theta| + sqrt(theta^2 + 1))``,
+    ``cos = 1 / sqrt(tan^2 + 1)`` are, multiplied out, ``tan = sign(d) e / u`` and
+    ``cos = sqrt(u / (2 R))`` (``1 + tan^2 = 2 R / u``): two square roots and two divisions as
+    before, but the two divisions are independent (three on one chain before). No cancellation:
+    u is a sum of non-negative numbers and ``u / (2 R)`` lies in [1/2, 1]. For
+    ``|e| <= _TINY_ROTATION |d|`` (most of the last sweep) ``fl(d^2 + e^2) = fl(d^2)``, whose
+    square root is ``|d|`` exactly, so the formulas give exactly ``tan = e / (2 d)``, cos = 1:
+    one division. Outside ``_ROTATION_RANGE`` (d^2 + e^2 could overflow or underflow) the
+    textbook formulas are used. Accurate to rounding like :func:`_jacobi` (tests/test_flow.py,
+    against LAPACK), not its bits.
+
+    ``warm``: ``work[pv]`` holds on entry the eigenvectors of a nearby matrix of the same free
+    joints (the previous step's), and the sweeps start from ``A = V^T H V`` (its upper triangle
+    computed, the lower one mirrored: A exactly symmetric, as the update needs; the plane pw
+    is work), nearly diagonal already, so they end a sweep earlier; ``V`` ends as that basis
+    times the rotations.
+    """
+    if warm:
+        # A = V^T (H V): H V into the plane pw first
+        for i in range(m):
+            for j in range(m):
+                s = 0.0
+                for k in range(m):
+                    s += H[idx[i], idx[k]] * work[pv, k, j]
+                work[pw, i, j] = s
+        for i in range(m):
+            for j in range(i, m):
+                s = 0.0
+                for k in range(m):
+                    s += work[pv, k, i] * work[pw, k, j]
+                work[pa, i, j] = s
+                work[pa, j, i] = s
+    else:
+        for i in range(m):
+            for j in range(m):
+                work[pa, i, j] = H[idx[i], idx[j]]
+                work[pv, i, j] = 1.0 if i == j else 0.0
+    for _sweep in range(64):
+        off = 0.0
+        diag = 0.0
+        for i in range(m):
+            diag += work[pa, i, i] * work[pa, i, i]
+            for j in range(i + 1, m):
+                off += work[pa, i, j] * work[pa, i, j]
+        if off <= (_EPS * _EPS) * diag:  # as in _jacobi_planes
+            break
+        for p in range(m - 1):
+            for r in range(p + 1, m):
+                apr = work[pa, p, r]
+                if apr == 0.0:
+                    continue
+                app = work[pa, p, p]
+                arr = work[pa, r, r]
+                d = arr - app
+                e = apr + apr
+                ad = abs(d)
+                ae = abs(e)
+                if ae <= _TINY_ROTATION * ad and ad < _ROTATION_RANGE_HI:
+                    tan = e / (d + d)
+                    cos = 1.0
+                    sin = tan
+                elif _ROTATION_RANGE_LO < max(ad, ae) < _ROTATION_RANGE_HI:
+                    R = math.sqrt(d * d + e * e)
+                    u = ad + R
+                    tan = (e if d >= 0.0 else -e) / u
+                    cos = math.sqrt(u / (R + R))
+                    sin = tan * cos
+                else:
+                    theta = d / e
+                    a = abs(theta)
+                    tan = (1.0 if theta >= 0.0 else -1.0) / (a + math.sqrt(theta * theta + 1.0))
+                    cos = 1.0 / math.sqrt(tan * tan + 1.0)
+                    sin = tan * cos
+                # the update of _jacobi_planes, statement for statement
+                for k in range(m):
+                    if k != p and k != r:
+                        akp = work[pa, k, p]
+                        akr = work[pa, k, r]
+                        work[pa, k, p] = work[pa, p, k] = cos * akp - sin * akr
+                        work[pa, k, r] = work[pa, r, k] = sin * akp + cos * akr
+                bpp = cos * app - sin * apr
+                bpr = sin * app + cos * apr
+                brp = cos * apr - sin * arr
+                brr = sin * apr + cos * arr
+                work[pa, p, p] = cos * bpp - sin * brp
+                work[pa, r, r] = sin * bpr + cos * brr
+                work[pa, p, r] = 0.0
+                work[pa, r, p] = 0.0
+                for k in range(m):
+                    vkp = work[pv, k, p]
+                    vkr = work[pv, k, r]
+                    work[pv, k, p] = cos * vkp - sin * vkr
+                    work[pv, k, r] = sin * vkp + cos * vkr
+    for i in range(m):
+        lam[i] = work[pa, i, i]
+
+
+@kernel
 def _jacobi(H, idx, m, A, lam, V):
     """Eigen-decomposition ``H[idx, idx] = V diag(lam) V^T`` (m x m) by cyclic Jacobi
     rotations (A is work): accurate to rounding for the small symmetric matrices of a chain.
@@ -519,7 +639,8 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
     point on return.
     """
     n = q.shape[0]
-    idx = np.empty(n, dtype=np.int64)
+    # idx[:m]: the free joints; idx[n:n + m_basis]: those of the eigenbasis in V
+    idx = np.empty(2 * n, dtype=np.int64)
     # the work arrays in two blocks (an allocation costs ~50 ns, a few percent of a release)
     vectors = np.zeros((11, n))
     side = vectors[0]  # of a held joint: +1 at its upper stop, -1 at its lower one
@@ -544,6 +665,8 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
     t = 0.0
     h = _H_START
     settling = True  # phase 1: flow until settled, then Newton; phase 2: flow to g_abs
+    m_basis = -1  # V holds no eigenbasis yet
+    basis_age = 0  # decompositions since V was last started from the identity
     while True:
         if not _all_finite(g, H):
             return FAILED, nit, t, math.nan
@@ -574,7 +697,16 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
             return NOT_SETTLED, nit, t, gn
         # the exact flow of the quadratic model at q, in the eigenbasis of the free Hessian:
         # modal coordinates c_j of the gradient, dq = -V diag(phi(h, lam)) c
-        _jacobi_planes(H, idx, m, matrices, 2, 3, lam)
+        # warm-started from the previous step's eigenbasis if it is one of the same free
+        # joints, started afresh every _WARM_STEPS decompositions (rounding in V accumulates)
+        warm = m == m_basis and basis_age < _WARM_STEPS
+        for j in range(m):
+            if warm and idx[n + j] != idx[j]:
+                warm = False
+            idx[n + j] = idx[j]
+        m_basis = m
+        basis_age = basis_age + 1 if warm else 1
+        _jacobi_step(H, idx, m, matrices, 2, 3, 1, lam, warm)
         for j in range(m):
             s = 0.0
             for i in range(m):
@@ -646,7 +778,7 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
                     dq[i] -= s
                 err = max(err, abs(s))
             if not err <= _STEP_TOL:  # (NaN refused too)
-                h *= max(0.1, min(0.5, 0.8 * (_STEP_TOL / err) ** (1.0 / 3.0)))
+                h *= max(0.1, min(0.5, _RETRY_SAFETY * np.cbrt(_STEP_TOL / err)))
                 continue
             if hit < 0:
                 inside = True
@@ -677,7 +809,8 @@ def _flow(table, rest, fx, fy, lim, q, held, g_abs, g, H):
             if hit >= 0:
                 held[hit] = True
                 side[hit] = 1.0 if q[hit] > 0.0 else -1.0
-            h *= 4.0 if err == 0.0 else max(1.0, min(4.0, 0.8 * (_STEP_TOL / err) ** (1.0 / 3.0)))
+            growth = _GROWTH_SAFETY * np.cbrt(_STEP_TOL / err) if err > 0.0 else 4.0
+            h *= max(1.0, min(4.0, growth))
             break
 
 
