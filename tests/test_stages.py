@@ -112,6 +112,36 @@ def test_control_law_codes_in_the_order_of_the_statuses():
     assert np.isnan(ci.delta[0, 0]) and np.isfinite(ci.delta[0, 1:]).all()
 
 
+@pytest.mark.parametrize("name", sorted(ARMS))
+def test_control_law_terms_are_segment_terms_bit_for_bit(name):
+    # control_law evaluates each segment's two springs once for both rest lengths: its Delta
+    # and stiffness must be segment_terms' at (L0, L0) and at the rest lengths found, each
+    # evaluated on its own
+    arm = ARMS[name]
+    tb = st.tables(arm)
+    rng = np.random.default_rng(11)
+    q, _ = _draw(arm, rng, 150, spread=1.05)  # a few beyond the limits
+    tau = rng.normal(0.0, 0.3, q.shape) * rng.choice([0.0, 1.0, 30.0], (len(q), 1))
+    N, n = q.shape
+    delta, rest, stiff = np.empty((N, n)), np.empty((N, n, 2)), np.empty((N, n))
+    seg_code = np.empty((N, n), dtype=np.int64)
+    st.control_law_batch(tb.table, tb.singular, q, tau, delta, rest, stiff, seg_code)
+    checked = 0
+    for j in range(N):
+        for i in range(n):
+            if seg_code[j, i] not in (st.CODE_OK, st.CODE_NONPOSITIVE_REST):
+                assert np.isnan(delta[j, i]) and np.isnan(stiff[j, i])
+                continue
+            l0 = float(tb.table[i, sk.L0])
+            M0, _, dM, _ = sk.segment_terms(tb.table, i, float(q[j, i]), l0, l0)
+            d = -(float(tau[j, i]) + M0) / dM
+            _, K, _, _ = sk.segment_terms(tb.table, i, float(q[j, i]), l0 - d, l0 + d)
+            assert delta[j, i] == d and rest[j, i].tolist() == [l0 - d, l0 + d]
+            assert stiff[j, i] == K
+            checked += 1
+    assert checked > N * n // 2
+
+
 def test_singular_control_threshold_is_the_segment_module_one():
     for arm in (PAPER, UNEQUAL):
         tb = st.tables(arm)

@@ -49,12 +49,18 @@ from ._jit import (
     prange,
 )
 from ._statics_kernels import (
+    CC,
+    DC,
+    K1,
+    K2,
     L0,
     LINK,
+    LO,
     QH,
     chain_gradient_hessian,
     segment_table,
     segment_terms,
+    spring,
 )
 from .manipulator import Manipulator
 
@@ -216,6 +222,28 @@ def _hessian_from_stiffness(cphi, sphi, fx, fy, stiff, H):
 
 
 @inlined_kernel
+def _segment_springs(table, i, q):
+    """``(L, g, B, cos d)`` of both springs of segment ``i`` at angle q, as
+    :func:`_statics_kernels.segment_terms` evaluates them (the same operations): they depend on
+    the angle alone, so the terms at several rest lengths share one evaluation."""
+    qh = table[i, QH]
+    lo = table[i, LO]
+    dc = table[i, DC]
+    cc = table[i, CC]
+    L1, g1, B1, cos1 = spring((qh - q) + lo, dc, cc)
+    L2, g2, B2, cos2 = spring((qh + q) + lo, dc, cc)
+    return L1, g1, B1, cos1, L2, g2, B2, cos2
+
+
+@inlined_kernel
+def _segment_stiffness(table, i, B1, cos1, B2, cos2, r1, r2):
+    """K of :func:`_statics_kernels.segment_terms` (its operations) from the springs'
+    ``B, cos d`` (:func:`_segment_springs`) at rest lengths r1, r2."""
+    cc = table[i, CC]
+    return table[i, K1] * (cc * cos1 + r1 * B1) + table[i, K2] * (cc * cos2 + r2 * B2)
+
+
+@inlined_kernel
 def control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded):
     """Eq. (5) for every segment with ``M_ext = tau_i``; returns ``(code, segment)``.
 
@@ -226,6 +254,9 @@ def control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded)
     code is the first of joint_limits, singular_control, nonpositive_rest_length present
     among the segments (the order of the codes, not of the segments), with the first segment
     that has it; ``(CODE_OK, -1)`` when every segment is ok.
+
+    The terms are :func:`_statics_kernels.segment_terms`'s at ``(L0, L0)`` and its K at the
+    rest lengths found, bit for bit, from one evaluation of the two springs per segment.
     """
     n = q.shape[0]
     for i in range(n):
@@ -233,7 +264,14 @@ def control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded)
         l0 = table[i, L0]
         beyond = abs(qi) >= table[i, QH]
         qs = 0.0 if beyond else qi  # the formulas are evaluated inside the limits only
-        M0, K0, dM, dK = segment_terms(table, i, qs, l0, l0)
+        L1, g1, B1, cos1, L2, g2, B2, cos2 = _segment_springs(table, i, qs)
+        k1 = table[i, K1]
+        k2 = table[i, K2]
+        # segment_terms(table, i, qs, l0, l0), its operations
+        M0 = k1 * g1 * (L1 - l0) - k2 * g2 * (L2 - l0)
+        K0 = _segment_stiffness(table, i, B1, cos1, B2, cos2, l0, l0)
+        dM = k1 * g1 + k2 * g2
+        dK = k2 * B2 - k1 * B1
         unloaded[i, T_M0] = M0
         unloaded[i, T_K0] = K0
         unloaded[i, T_DM] = dM
@@ -243,7 +281,6 @@ def control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded)
         d = -(tau[i] + M0) / (1.0 if is_singular else dM)
         r1 = l0 - d
         r2 = l0 + d
-        _, K, _, _ = segment_terms(table, i, qs, r1, r2)
         if beyond or is_singular:
             seg_code[i] = CODE_JOINT_LIMITS if beyond else CODE_SINGULAR_CONTROL
             delta[i] = np.nan
@@ -255,7 +292,7 @@ def control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded)
         delta[i] = d
         rest[i, 0] = r1
         rest[i, 1] = r2
-        stiff[i] = K
+        stiff[i] = _segment_stiffness(table, i, B1, cos1, B2, cos2, r1, r2)
     for code in (CODE_JOINT_LIMITS, CODE_SINGULAR_CONTROL, CODE_NONPOSITIVE_REST):
         for i in range(n):
             if seg_code[i] == code:

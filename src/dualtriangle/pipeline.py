@@ -364,6 +364,8 @@ def _check_targets(arm, target):
 
 def _check_force(arm, force, batch_shape):
     F = _as_points("force", force)
+    # one force for every target, clearly accepted: the copies for the targets need no check
+    checked = F.shape == (2,) and _clearly_accepted(F, arm.force_scale)
     try:
         F = (
             F.copy()
@@ -375,7 +377,8 @@ def _check_force(arm, force, batch_shape):
             f"force must have shape (2,) or one force per target {(*batch_shape, 2)}, "
             f"got shape {F.shape}"
         ) from None
-    _check_vector_magnitude("force", F, arm.force_scale, "k b")
+    if not checked:
+        _check_vector_magnitude("force", F, arm.force_scale, "k b")
     return F
 
 
@@ -385,13 +388,17 @@ def _check_force(arm, force, batch_shape):
 _CLEARLY_IN_RANGE = (MAGNITUDE_RANGE[0] * (1.0 + 1e-9), MAGNITUDE_RANGE[1] * (1.0 - 1e-9))
 
 
+def _clearly_accepted(v, scale) -> bool:
+    """The one finite 2-vector v (2,) is 0 or its norm / scale clearly in the range."""
+    x, y = float(v[0]), float(v[1])
+    r = math.hypot(x, y) / scale
+    return (x == 0.0 and y == 0.0) or _CLEARLY_IN_RANGE[0] < r < _CLEARLY_IN_RANGE[1]
+
+
 def _check_vector_magnitude(name, v, scale, scale_name):
     """``errors.check_magnitude`` of the 2-vectors v (..., 2) by their norms, 0 allowed."""
-    if v.shape == (2,):
-        x, y = float(v[0]), float(v[1])
-        r = math.hypot(x, y) / scale
-        if (x == 0.0 and y == 0.0) or _CLEARLY_IN_RANGE[0] < r < _CLEARLY_IN_RANGE[1]:
-            return
+    if v.shape == (2,) and _clearly_accepted(v, scale):
+        return
     check_magnitude(name, v, scale, scale_name, allow_zero=True, norm_axis=-1)
 
 
@@ -657,6 +664,8 @@ class _Batch:
     ran_sim: np.ndarray  # (N,) bool: the simulator returned (it may still be a mismatch)
     status: np.ndarray  # (N,) object: str / Status codes, OK until a stage fails the target
     message: np.ndarray  # (N,) object: str
+    # (N,) bool: status != OK, kept by fail (a mask instead of comparing N objects)
+    failed: np.ndarray
     # the batch summary quotes ik's own summary for ik's first failure (it names the target)
     summary_detail: dict[int, str] = field(default_factory=dict)
     # transition="quasistatic": per-target transition figures (see _stage_transition)
@@ -686,7 +695,7 @@ class _Batch:
         block = np.empty(size)
         block.fill(np.nan)
         arrays = {name: block[lo:hi].reshape(shape) for name, (lo, hi, shape) in layout.items()}
-        flags = np.zeros((2, N), dtype=bool)
+        flags = np.zeros((3, N), dtype=bool)
         # object arrays filled in place (np.full's own passes cost more than the fill for one)
         status = np.empty(N, dtype=object)
         status.fill(OK)
@@ -703,6 +712,7 @@ class _Batch:
             tables=_stages.tables(arm),
             stable=flags[0],
             ran_sim=flags[1],
+            failed=flags[2],
             status=status,
             message=message,
             q=arrays["q"],
@@ -719,8 +729,8 @@ class _Batch:
 
     @property
     def ok(self) -> np.ndarray:
-        """Bool mask of the targets that no stage has failed yet."""
-        return self.status == OK
+        """Bool mask of the targets that no stage has failed yet (a new array)."""
+        return ~self.failed
 
     def fail(self, where: np.ndarray | int | np.integer, code: str, message: _Message) -> None:
         """Record ``code`` and ``message`` for the still-ok targets among ``where``.
@@ -730,13 +740,15 @@ class _Batch:
         """
         if isinstance(where, int | np.integer):
             k = int(where)
-            if self.status[k] == OK:
+            if not self.failed[k]:
+                self.failed[k] = True
                 self.status[k] = code
                 self.message[k] = message(k) if callable(message) else message
             return
         mask = np.zeros(self.status.shape, dtype=bool)
         mask[where] = True
-        mask &= self.ok
+        mask &= ~self.failed
+        self.failed |= mask
         self.status[mask] = code
         if callable(message):
             for i in np.flatnonzero(mask):
@@ -794,19 +806,27 @@ def _stage_redundancy(batch: _Batch) -> None:
         if one.status != OK:
             batch.fail(0, str(one.status), str(one.message))
         return
-    ok = batch.ok
-    if not np.any(ok):
-        return
-    res = _ik(batch, batch.target[ok], ranges, geometric)
-    idx = np.flatnonzero(ok)
-    batch.q[idx] = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
-    batch.endpoint[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
-    ik_status = np.asarray(res.status, dtype=object).reshape(-1)
-    ik_message = np.asarray(res.message, dtype=object).reshape(-1)
-    failed = np.flatnonzero(ik_status != OK)
-    for j in failed:
-        batch.fail(idx[j], ik_status[j], str(ik_message[j]))
+    if not batch.failed.any():  # the usual case: every target, no index arrays
+        res = _ik(batch, batch.target, ranges, geometric)
+        idx = np.arange(batch.q.shape[0])
+        batch.q[:] = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
+        batch.endpoint[:] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
+    else:
+        ok = batch.ok
+        if not np.any(ok):
+            return
+        res = _ik(batch, batch.target[ok], ranges, geometric)
+        idx = np.flatnonzero(ok)
+        batch.q[idx] = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
+        batch.endpoint[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
+    # ik's success is its status == OK: statuses and (deferred) messages read for its
+    # failures alone
+    failed = np.flatnonzero(~np.asarray(res.success, dtype=bool).reshape(-1))
     if failed.size:
+        ik_status = np.asarray(res.status, dtype=object).reshape(-1)
+        ik_message = np.asarray(res.message, dtype=object).reshape(-1)
+        for j in failed:
+            batch.fail(idx[j], ik_status[j], str(ik_message[j]))
         # the batch summary quotes ik's own account of its first failure; its index is the
         # batch's, since the stages before fail every target or none
         batch.summary_detail[int(idx[failed[0]])] = str(res.summary)
@@ -959,7 +979,7 @@ def _stage_hint(batch: _Batch) -> None:
     objective: one feasible resolution per such failure."""
     if batch.objective in _STEPPED:
         return
-    hinted = [i for i, st in enumerate(batch.status.tolist()) if st in _HINTED]
+    hinted = [i for i in np.flatnonzero(batch.failed).tolist() if batch.status[i] in _HINTED]
     if not hinted:
         return  # the usual case: no constraint object built (microseconds of a single solve)
     arm = batch.arm
@@ -1028,31 +1048,33 @@ def _stage_after_ik(batch: _Batch) -> None:
         if code != _stages.CODE_OK:
             batch.fail(0, *_after_ik_failure(batch, 0, code, where))
         return
-    idx = np.flatnonzero(batch.ok)
+    every = not batch.failed.any()
+    idx = np.arange(batch.q.shape[0]) if every else np.flatnonzero(batch.ok)
     if not idx.size:
         return
     m, n = idx.size, arm.n
     codes = np.empty(m, dtype=np.int64)
     wheres = np.empty(m, dtype=np.int64)
-    stable = np.empty(m, dtype=bool)
-    margin = np.empty(m)
-    if m == batch.q.shape[0]:  # every target: the batch's own arrays
+    if every:  # every target: the batch's own arrays, no index arrays
         tau, delta, rest, eig = batch.tau, batch.delta, batch.rest, batch.eig
-        q, F = batch.q, batch.force
+        q, F, stable, margin = batch.q, batch.force, batch.stable, batch.margin
     else:
         tau, delta, rest = np.empty((m, n)), np.empty((m, n)), np.empty((m, n, 2))
         eig = np.full((m, n), np.nan)
         q, F = batch.q[idx], batch.force[idx]
+        stable, margin = np.empty(m, dtype=bool), np.empty(m)
     _stages.after_ik_batch(
         tb.table, tb.singular, q, F, tau, delta, rest, eig, codes, wheres, stable, margin, *bounds
     )
-    if m != batch.q.shape[0]:
+    # inf is "never": NaN in the result (as for not evaluated; the status tells which)
+    margin[~np.isfinite(margin)] = np.nan
+    if not every:
         batch.tau[idx] = tau
         batch.delta[idx] = delta
         batch.rest[idx] = rest
         batch.eig[idx] = eig
-    batch.stable[idx] = stable
-    batch.margin[idx] = np.where(np.isfinite(margin), margin, np.nan)
+        batch.stable[idx] = stable
+        batch.margin[idx] = margin
     for j in np.flatnonzero(codes != _stages.CODE_OK):
         i = int(idx[j])
         batch.fail(i, *_after_ik_failure(batch, i, int(codes[j]), int(wheres[j])))
@@ -1309,8 +1331,13 @@ def _result(batch: _Batch) -> SolveResult:
             **_feasible_fields(batch),
         )
     terr = np.hypot(p[:, 0] - T[:, 0], p[:, 1] - T[:, 1])
-    status = status_array(batch.status)
-    success = status == OK
+    # status_array of the statuses, converted for the failed targets alone
+    status = np.empty(batch.status.shape, dtype=object)
+    status.fill(OK)
+    bad = np.flatnonzero(batch.failed)
+    if bad.size:
+        status[bad] = status_array(batch.status[bad])
+    success = ~batch.failed
     return SolveResult(
         q=batch.q,
         tau=batch.tau,
@@ -1330,7 +1357,7 @@ def _result(batch: _Batch) -> SolveResult:
         success=success,
         status=status,
         message=batch.message,
-        summary=_batch_summary(batch, status),
+        summary=_batch_summary(batch, status, bad),
         target=T,
         force=batch.force,
         q0=batch.q0,
@@ -1352,9 +1379,9 @@ def _feasible_fields(batch: _Batch) -> dict:
     return {"feasible": True, "active_constraints": batch.active, "feasibility_cost": batch.cost}
 
 
-def _batch_summary(batch: _Batch, status: np.ndarray) -> str:
-    """``"target i [x, y]: code: ..." (k of N targets failed)`` of the first failure, or ""."""
-    first = np.flatnonzero(status != OK)
+def _batch_summary(batch: _Batch, status: np.ndarray, first: np.ndarray) -> str:
+    """``"target i [x, y]: code: ..." (k of N targets failed)`` of the first failure, or "";
+    ``first`` the failed targets' indices, ascending."""
     if not first.size:
         return ""
     i = int(first[0])
