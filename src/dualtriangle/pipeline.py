@@ -806,19 +806,19 @@ def _stage_redundancy(batch: _Batch) -> None:
         if one.status != OK:
             batch.fail(0, str(one.status), str(one.message))
         return
-    if not batch.failed.any():  # the usual case: every target, no index arrays
-        res = _ik(batch, batch.target, ranges, geometric)
-        idx = np.arange(batch.q.shape[0])
-        batch.q[:] = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
-        batch.endpoint[:] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
+    every = not batch.failed.any()  # the usual case: every target, no index arrays
+    idx = np.arange(batch.q.shape[0]) if every else np.flatnonzero(batch.ok)
+    if not idx.size:
+        return
+    res = _ik(batch, batch.target if every else batch.target[idx], ranges, geometric)
+    q = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
+    endpoint = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
+    if every:
+        batch.q[:] = q
+        batch.endpoint[:] = endpoint
     else:
-        ok = batch.ok
-        if not np.any(ok):
-            return
-        res = _ik(batch, batch.target[ok], ranges, geometric)
-        idx = np.flatnonzero(ok)
-        batch.q[idx] = np.asarray(res.q, dtype=float).reshape(-1, arm.n)
-        batch.endpoint[idx] = np.asarray(res.endpoint, dtype=float).reshape(-1, 2)
+        batch.q[idx] = q
+        batch.endpoint[idx] = endpoint
     # ik's success is its status == OK: statuses and (deferred) messages read for its
     # failures alone
     failed = np.flatnonzero(~np.asarray(res.success, dtype=bool).reshape(-1))
@@ -979,7 +979,10 @@ def _stage_hint(batch: _Batch) -> None:
     objective: one feasible resolution per such failure."""
     if batch.objective in _STEPPED:
         return
-    hinted = [i for i in np.flatnonzero(batch.failed).tolist() if batch.status[i] in _HINTED]
+    if batch.single:  # no index array for one target
+        hinted = [0] if batch.status[0] in _HINTED else []
+    else:
+        hinted = [i for i in np.flatnonzero(batch.failed).tolist() if batch.status[i] in _HINTED]
     if not hinted:
         return  # the usual case: no constraint object built (microseconds of a single solve)
     arm = batch.arm
