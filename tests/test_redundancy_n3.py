@@ -355,3 +355,37 @@ def test_joint_functions_equal_the_candidate_functions(name):
             value = _n3._joint_function(code, k, *q, q0, lim, rd.LIMIT_MARGIN)
             assert value == F[k]
             assert value == by_hand[k]
+
+
+@pytest.mark.parametrize("arm_name", ["paper", "unequal", "near_pi"])
+def test_curve_sines_from_the_complex_product(arm_name):
+    # the scan's sines and cosines of q2, q3 and q2 + q3 come from eq. (7)'s complex product
+    # (exp(i q2) = P / |P|) instead of sin / cos calls: _point_trig's q equals _point's bit for
+    # bit, and its sines and cosines are those of libm at that q to a few ulps (of 1); the
+    # grid's (_curve_point_trig) likewise
+    arm = ARMS[arm_name]
+    links = arm.link_lengths
+    rng = np.random.default_rng(8)
+    tol = 8.0 * np.spacing(1.0)
+    checked = 0
+    for target in targets(arm, 60, seed=4):
+        for pc in _pieces(arm, target):
+            for s in np.concatenate([[0.0, 1.0], rng.uniform(0.0, 1.0, 6)]):
+                m = _n3._sin2_grid(np.array([s]))[0]
+                grid_point = _n3._curve_point_trig(pc, m, links)
+                q1, q2p, q2m, q3p, _, _, _, S3, c2p, s2p, c2m, s2m = grid_point
+                assert grid_point[:7] == _n3._curve_point(pc, m, links)
+                assert abs(S3 - np.sin(q3p)) <= tol
+                for c2, s2, q2 in ((c2p, s2p, q2p), (c2m, s2m, q2m)):
+                    assert abs(c2 - np.cos(q2)) <= tol and abs(s2 - np.sin(q2)) <= tol
+                for branch in (1.0, -1.0):
+                    q1, q2, q3, s2, c2, s3, c3, s23, c23 = _n3._point_trig(pc, s, branch, links)
+                    assert (q1, q2, q3) == _n3._point(pc, s, branch, links)
+                    by_libm = (
+                        np.sin(q2), np.cos(q2), np.sin(q3), np.cos(q3), np.sin(q2 + q3),
+                        np.cos(q2 + q3),
+                    )  # fmt: skip
+                    got = (s2, c2, s3, c3, s23, c23)
+                    assert np.all(np.abs(np.subtract(got, by_libm)) <= tol), (target, s, branch)
+                    checked += 1
+    assert checked > 300

@@ -35,6 +35,11 @@ docs/conventions.md, "Solver guarantees"):
    tolerance of V are the candidates.
 5. **Choice** (:func:`_choose`): the deterministic tie rule.
 
+q2 and q3 are atan2 values (eq. 7); the sines and cosines of q2, q3 and q2 + q3 that the
+candidate functions and the tangent need are taken from the same complex product instead of
+sin / cos calls (``exp(i q2) = P / |P|``, ``exp(i q3) = C3 + i S3``, angle addition:
+:func:`_point_trig`, :func:`_curve_point_trig`), within a few ulps of libm's at those q.
+
 Everything a tolerance is, is named once below.
 """
 
@@ -87,9 +92,11 @@ MAX_PIECES = 6
 _ESTART, _SIGMA, _LENGTH, _CUF, _SUF, _K, _WF, _R, _Q1F = range(9)
 _PIECE_FIELDS = 9
 # Grid rows per piece in the scratch array: the curve, and f and D of both branches.
-# (and cos q3, t2 of both branches, for :func:`_arc_bound`).
+# (and cos q3, t2 of both branches, for :func:`_arc_bound`; |sin q3| and cos q2, sin q2 of
+# both branches, for the records of :func:`_record`).
 _G_Q1, _G_Q2P, _G_Q2M, _G_Q3P, _G_FP, _G_FM, _G_DP, _G_DM, _G_C3, _G_T2P, _G_T2M = range(11)
-_GRID_ROWS = 11
+_G_S3, _G_C2P, _G_S2P, _G_C2M, _G_S2M = range(11, 16)
+_GRID_ROWS = 16
 # Records of the cell stack (:func:`_record`): s, q, D, then the candidate functions and
 # their derivatives along the flow.
 _R_S, _R_Q1, _R_Q2, _R_Q3, _R_D, _R_C3, _R_T2 = range(7)
@@ -220,6 +227,16 @@ def _curve_point(pc, m, links):
     ``exp(i (q2 + q3)) = P (C3 + i S3) / |P|`` (branch -1: P' and C3 - i S3) gives
     sin(q2 + q3) without another sine.
     """
+    q1, q2p, q2m, q3p, C3, t2p, t2m, _, _, _, _, _ = _curve_point_trig(pc, m, links)
+    return q1, q2p, q2m, q3p, C3, t2p, t2m
+
+
+@_inlined
+def _curve_point_trig(pc, m, links):
+    """:func:`_curve_point`'s values (the same operations), then S3 = |sin q3| and cos q2,
+    sin q2 of both branches from eq. (7)'s complex product, ``exp(i q2) = P / |P|``
+    (:func:`_unit`), for the records of :func:`_record`: ``q1, q2p, q2m, q3p, C3, t2p, t2m,
+    S3, c2p, s2p, c2m, s2m``."""
     l1 = links[0]
     l2 = links[1]
     l3 = links[2]
@@ -235,7 +252,28 @@ def _curve_point(pc, m, links):
     s23m = ((bc + ad) * C3 - (ac - bd) * S3) / norm_P
     t2p = -l1 * l3 * s23p - l2 * l3 * S3
     t2m = -l1 * l3 * s23m + l2 * l3 * S3
-    return q1, q2p, q2m, q3p, C3, t2p, t2m
+    c2p, s2p = _unit(ac + bd, bc - ad, norm_P, q2p)
+    c2m, s2m = _unit(ac - bd, bc + ad, norm_P, q2m)
+    return q1, q2p, q2m, q3p, C3, t2p, t2m, S3, c2p, s2p, c2m, s2m
+
+
+@_inlined
+def _unit(x, y, norm, angle):
+    """``(cos, sin)`` of ``angle = atan2(y, x)`` as ``(x, y) / norm``, ``norm = |(x, y)|`` (no
+    trigonometric call; within a few ulps of ``cos angle``, ``sin angle``); from ``angle``
+    where the norm is zero or not finite."""
+    if norm > 0.0 and norm < np.inf:
+        inv = 1.0 / norm  # one division for both
+        return x * inv, y * inv
+    return math.cos(angle), math.sin(angle)
+
+
+@_inlined
+def _branch_trig(c2, s2, C3, S3, bsign):
+    """``s2, c2, s3, c3, s23, c23``: sines and cosines of q2, q3 = bsign * q3p and q2 + q3 on
+    branch bsign, from cos q2, sin q2, C3 = cos q3 and S3 = |sin q3| (angle addition)."""
+    s3 = bsign * S3
+    return s2, c2, s3, C3, s2 * C3 + c2 * s3, c2 * C3 - s2 * s3
 
 
 @_inlined
@@ -278,6 +316,28 @@ def _point(pc, s, bsign, links):
 
 
 @_inlined
+def _point_trig(pc, s, bsign, links):
+    """:func:`_point` (the same q, bit for bit), then the sines and cosines of q2, q3 and
+    q2 + q3 there (:func:`_branch_trig`) without trigonometric calls: ``q1, q2, q3, s2, c2,
+    s3, c3, s23, c23``."""
+    m = math.sin(_HALF_PI * s) ** 2
+    q1, C3, S3, q3p, a, b, c, d = _curve_parts(pc, m, links)
+    norm_P = math.sqrt((a * a + b * b) * (c * c + d * d))
+    if bsign > 0:
+        x = a * c + b * d
+        y = b * c - a * d
+        q3 = q3p
+    else:
+        x = a * c - b * d
+        y = b * c + a * d
+        q3 = -q3p
+    q2 = math.atan2(y, x)
+    c2, s2 = _unit(x, y, norm_P, q2)
+    s2, c2, s3, c3, s23, c23 = _branch_trig(c2, s2, C3, S3, bsign)
+    return q1, q2, q3, s2, c2, s3, c3, s23, c23
+
+
+@_inlined
 def _candidate_functions(obj, q1, q2, q3, q0, limits, links, limit_margin, deriv, F, dF):
     """Functions whose sign changes along the curve bracket every candidate optimum.
 
@@ -295,16 +355,35 @@ def _candidate_functions(obj, q1, q2, q3, q0, limits, links, limit_margin, deriv
     - max-abs: kinks ``dq_i = 0`` and ``|dq_i| = |dq_j|`` (``dq_i -+ dq_j = 0``); stationary
       ``|dq_i|``: ``t_i = 0``.
     - min-norm: stationary points of ``sum dq^2``: ``dq . t = 0``.
+
+    The sines and cosines come from ``math``; the scan uses :func:`_candidate_functions_trig`
+    with those of eq. (7)'s complex product.
     """
+    s2 = math.sin(q2)
+    s3 = math.sin(q3)
+    s23 = math.sin(q2 + q3)
+    c2 = c3 = c23 = 0.0
+    if deriv:
+        c23 = math.cos(q2 + q3)
+        c3 = math.cos(q3)
+        c2 = math.cos(q2)
+    _candidate_functions_trig(
+        obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links, limit_margin, deriv, F, dF
+    )
+
+
+@_inlined
+def _candidate_functions_trig(
+    obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links, limit_margin, deriv, F, dF
+):
+    """:func:`_candidate_functions` from given sines and cosines of q2, q3 and q2 + q3 (the
+    cosines are read only with ``deriv``)."""
     l1 = links[0]
     l2 = links[1]
     l3 = links[2]
     dq1 = q1 - q0[0]
     dq2 = q2 - q0[1]
     dq3 = q3 - q0[2]
-    s2 = math.sin(q2)
-    s3 = math.sin(q3)
-    s23 = math.sin(q2 + q3)
     t1 = l2 * l3 * s3
     t2 = -l1 * l3 * s23 - t1
     t3 = l1 * l2 * s2 + l1 * l3 * s23
@@ -312,11 +391,11 @@ def _candidate_functions(obj, q1, q2, q3, q0, limits, links, limit_margin, deriv
     d2 = 0.0
     d3 = 0.0
     if deriv:
-        a23 = l1 * l3 * math.cos(q2 + q3)
-        b3 = l2 * l3 * math.cos(q3)
+        a23 = l1 * l3 * c23
+        b3 = l2 * l3 * c3
         d1 = b3 * t3
         d2 = -a23 * (t2 + t3) - d1
-        d3 = (l1 * l2 * math.cos(q2) + a23) * t2 + a23 * t3
+        d3 = (l1 * l2 * c2 + a23) * t2 + a23 * t3
     if obj == SUM_ABS:
         F[0] = dq1
         F[1] = dq2
@@ -435,18 +514,25 @@ def _joint_function(obj, k, q1, q2, q3, q0, limits, limit_margin):
 def _function_at(obj, k, deriv, pc, s, bsign, q0, limits, links, limit_margin, fs):
     """Candidate function k (or its derivative along t with ``deriv``) at parameter s; the
     curve point q there to ``fs[_F_Q, :3]``."""
-    q1, q2, q3 = _point(pc, s, bsign, links)
+    if not deriv and not _needs_tangent(obj, k):
+        q1, q2, q3 = _point(pc, s, bsign, links)
+        fs[_F_Q, 0] = q1
+        fs[_F_Q, 1] = q2
+        fs[_F_Q, 2] = q3
+        return _joint_function(obj, k, q1, q2, q3, q0, limits, limit_margin)
+    # the sines of the tangent from eq. (7)'s complex product (:func:`_point_trig`)
+    q1, q2, q3, s2, c2, s3, c3, s23, c23 = _point_trig(pc, s, bsign, links)
     fs[_F_Q, 0] = q1
     fs[_F_Q, 1] = q2
     fs[_F_Q, 2] = q3
-    if not deriv and not _needs_tangent(obj, k):
-        return _joint_function(obj, k, q1, q2, q3, q0, limits, limit_margin)
     F = fs[_F_EVAL, :_MAX_FUNCTIONS]
     if deriv:
         dF = fs[_F_EVAL, _MAX_FUNCTIONS:]
-        _candidate_functions(obj, q1, q2, q3, q0, limits, links, limit_margin, True, F, dF)
+        _candidate_functions_trig(obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links,
+                                  limit_margin, True, F, dF)  # fmt: skip
         return dF[k]
-    _candidate_functions(obj, q1, q2, q3, q0, limits, links, limit_margin, False, F, F)
+    _candidate_functions_trig(obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links,
+                              limit_margin, False, F, F)  # fmt: skip
     return F[k]
 
 
@@ -614,7 +700,14 @@ def _grid_values(obj, pieces, npieces, m_grid, q0, limits, links, grid):
         pc = pieces[p]
         g = grid[p]
         for j in range(G):
-            q1, q2p, q2m, q3p, c3, t2p, t2m = _curve_point(pc, m_grid[j], links)
+            q1, q2p, q2m, q3p, c3, t2p, t2m, s3, c2p, s2p, c2m, s2m = _curve_point_trig(
+                pc, m_grid[j], links
+            )
+            g[_G_S3, j] = s3
+            g[_G_C2P, j] = c2p
+            g[_G_S2P, j] = s2p
+            g[_G_C2M, j] = c2m
+            g[_G_S2M, j] = s2m
             g[_G_Q1, j] = q1
             g[_G_Q2P, j] = q2p
             g[_G_Q2M, j] = q2m
@@ -818,9 +911,11 @@ def _drop_cell(obj, q1a, q2a, q3a, c3a, t2a, Da, q1b, q2b, q3b, c3b, t2b, Db, li
 
 
 @_inlined
-def _record(obj, rec, i, s, q1, q2, q3, q0, limits, links, limit_margin):
+def _record(obj, rec, i, s, q1, q2, q3, trig, q0, limits, links, limit_margin):
     """Fill record i of the cell stack: s, q, D (the objective's Lipschitz form), cos q3, t2
-    and the candidate functions and their derivatives at q."""
+    and the candidate functions and their derivatives at q; ``trig = (s2, c2, s3, c3, s23,
+    c23)`` the sines and cosines of q2, q3, q2 + q3 there (:func:`_branch_trig`)."""
+    s2, c2, s3, c3, s23, c23 = trig
     rec[i, _R_S] = s
     rec[i, _R_Q1] = q1
     rec[i, _R_Q2] = q2
@@ -834,11 +929,11 @@ def _record(obj, rec, i, s, q1, q2, q3, q0, limits, links, limit_margin):
         rec[i, _R_D] = (abs(dq2) + abs(dq3)) + abs(dq1)
     else:
         rec[i, _R_D] = max(max(abs(dq2), abs(dq3)), abs(dq1))
-    _candidate_functions(
-        obj, q1, q2, q3, q0, limits, links, limit_margin, True,
+    _candidate_functions_trig(
+        obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links, limit_margin, True,
         rec[i, _R_F : _R_F + _MAX_FUNCTIONS], rec[i, _R_DF : _R_DF + _MAX_FUNCTIONS],
     )  # fmt: skip
-    rec[i, _R_C3] = math.cos(q3)
+    rec[i, _R_C3] = c3
     # t2: the derivative of dq2 (function 1) for sum-abs and max-abs, stored for min-norm
     rec[i, _R_T2] = rec[i, _R_DF + (_MN_T + 1 if obj == MIN_NORM else 1)]
 
@@ -942,6 +1037,8 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
             row_f = _G_FP if bi == 0 else _G_FM
             row_D = _G_DP if bi == 0 else _G_DM
             row_t2 = _G_T2P if bi == 0 else _G_T2M
+            row_c2 = _G_C2P if bi == 0 else _G_C2M
+            row_s2 = _G_S2P if bi == 0 else _G_S2M
             cached = -1  # the grid point whose record is rec[0]
             # the admissible grid points within the tie tolerance of V
             for j in range(G):
@@ -974,9 +1071,14 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                         rec[1, c] = rec[0, c]
                 else:
                     _record(obj, rec, 1, s_grid[j], g[_G_Q1, j], g[row_q2, j],
-                            bsign * g[_G_Q3P, j], q0, limits, links, limit_margin)
+                            bsign * g[_G_Q3P, j], _branch_trig(g[row_c2, j], g[row_s2, j],
+                                                               g[_G_C3, j], g[_G_S3, j], bsign),
+                            q0, limits, links, limit_margin)
                 _record(obj, rec, 0, s_grid[j + 1], g[_G_Q1, j + 1], g[row_q2, j + 1],
-                        bsign * g[_G_Q3P, j + 1], q0, limits, links, limit_margin)
+                        bsign * g[_G_Q3P, j + 1],
+                        _branch_trig(g[row_c2, j + 1], g[row_s2, j + 1], g[_G_C3, j + 1],
+                                     g[_G_S3, j + 1], bsign),
+                        q0, limits, links, limit_margin)
                 cached = j + 1
                 top = 1
                 halvings = 0
@@ -1028,8 +1130,9 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                         for c in range(_REC):
                             rec[top + 1, c] = rec[top, c]
                         sm = 0.5 * (sa + sb)
-                        q1, q2, q3 = _point(pc, sm, bsign, links)
-                        _record(obj, rec, top, sm, q1, q2, q3, q0, limits, links, limit_margin)
+                        q1, q2, q3, s2, c2, s3, c3, s23, c23 = _point_trig(pc, sm, bsign, links)
+                        _record(obj, rec, top, sm, q1, q2, q3, (s2, c2, s3, c3, s23, c23), q0,
+                                limits, links, limit_margin)
                         count, vbest = _push_q(obj, cand, count, vbest, q1, q2, q3, q0, limits)
                         top += 1
                         continue
