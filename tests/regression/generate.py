@@ -51,7 +51,11 @@ exists (objective ...)" or "; no feasible configuration either: ..."; no number 
 after the linearised step eq. (16) was written out elementwise instead of as BLAS matrix
 products, whose rounding depended on the batch size (the ``linearized`` cases of ``solve`` and
 ``ik``: q at most 3.6e-14 absolute, 3.7e-15 relative; the landing point 1.3e-13; their messages'
-digits accordingly); the
+digits accordingly), and after issue 9's sixth session (the n = 3 solver's candidate functions
+take their sines from eq. (7)'s complex product, the statics flow's step a warm-started Jacobi
+and another choice of the next h: every float at rounding level, at most 1.3e-14 absolute (a
+simulated end-point), q at most 3.7e-15; 14 ``simulate`` iteration counts move by -6 .. +4; no
+status, flag or message other than its printed digits); the
 versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
 for the same machine and library versions.
 
