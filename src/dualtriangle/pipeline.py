@@ -572,6 +572,16 @@ def _solve(
     N = T.shape[0]
     F = _check_force(arm, force, t.shape[:-1]).reshape(N, 2)
     q0 = _check_q0(arm, q0)
+    if (
+        single
+        and cons is None
+        and q_given is None
+        and transition == "direct"
+        and objective != "linearized-obstacles"
+    ):
+        one = _solve_one(arm, t, F[0], q0, objective, simulate)
+        if one is not None:
+            return one
 
     # One state for the whole batch; each stage works on the targets still ok and records a
     # failure only through batch.fail, so the first failure of a target is the one reported
@@ -603,6 +613,66 @@ def _solve(
     elif simulate:
         _stage_simulation(batch)  # statics.simulate released from q0
     return _result(batch)
+
+
+def _solve_one(arm, t, F, q0, objective, simulate) -> SolveResult | None:
+    """:func:`solve` of one target (2,) without constraints, a planned configuration or a
+    transition, where every stage succeeds: the stages' own kernels and formulas in the same
+    order on one target (so the same bits as the general path, tests/test_solve_one_target.py)
+    without the batch's state. None where any stage fails the target: the general path then
+    solves it again and words the failure (a failure costs a second solve; the success of a
+    single solve, e.g. in a control loop, is what must be fast)."""
+    tb = _stages.tables(arm)
+    if tb.eq2_failure >= 0:
+        return None
+    if any(abs(x) >= lim for x, lim in zip(q0.tolist(), tb.limits.tolist(), strict=True)):
+        return None
+    res = _ik_checked(arm, t, q0, objective, DEFAULT_GRID_POINTS)
+    if res.status != OK:
+        return None
+    n = arm.n
+    rows = np.full((3, n), np.nan)  # tau, delta, eig (NaN until the kernel writes them)
+    tau, delta, eig = rows[0], rows[1], rows[2]
+    rest = np.full((n, 2), np.nan)
+    fx, fy = F.tolist()
+    code, _where, stable, margin = _stages.after_ik_bounded(
+        tb.table, tb.singular, res.q, fx, fy, 0.0, math.inf, tau, delta, rest, eig
+    )
+    if code != _stages.CODE_OK:
+        return None
+    (px, py), (tx, ty) = res.endpoint.tolist(), t.tolist()
+    simulated = None
+    if simulate:
+        # _stage_simulation's release of one target (the batch simulator on one row)
+        try:
+            sim = statics._simulate_batch(arm, rest[None], F[None], q0)
+        except np.linalg.LinAlgError:
+            return None
+        ref = res.endpoint if objective in _STEPPED else t
+        err = float(np.hypot(*(sim.endpoint[0] - ref)))
+        if not (sim.success[0] and err <= SIMULATION_TOLERANCE * arm.length_scale):
+            return None
+        simulated = Simulated(q=sim.q[0], endpoint=sim.endpoint[0], endpoint_error=err)
+    return SolveResult(
+        q=res.q,
+        tau=tau,
+        delta=delta,
+        rest_lengths=rest,
+        endpoint=res.endpoint,
+        target_error=float(np.hypot(px - tx, py - ty)),
+        stable=bool(stable),
+        hessian_eigenvalues=eig,
+        load_margin=float(margin) if math.isfinite(margin) else math.nan,
+        simulated=simulated,
+        objective=objective,
+        success=True,
+        status=Status(OK),
+        message="",
+        summary="",
+        target=t,
+        force=F,
+        q0=q0,
+    )
 
 
 @functools.lru_cache(maxsize=64)
