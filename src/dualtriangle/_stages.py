@@ -50,17 +50,15 @@ from ._jit import (
 )
 from ._statics_kernels import (
     CC,
-    DC,
     K1,
     K2,
     L0,
     LINK,
-    LO,
     QH,
     chain_gradient_hessian,
+    segment_springs,
     segment_table,
     segment_terms,
-    spring,
 )
 from .manipulator import Manipulator
 
@@ -222,23 +220,9 @@ def _hessian_from_stiffness(cphi, sphi, fx, fy, stiff, H):
 
 
 @inlined_kernel
-def _segment_springs(table, i, q):
-    """``(L, g, B, cos d)`` of both springs of segment ``i`` at angle q, as
-    :func:`_statics_kernels.segment_terms` evaluates them (the same operations): they depend on
-    the angle alone, so the terms at several rest lengths share one evaluation."""
-    qh = table[i, QH]
-    lo = table[i, LO]
-    dc = table[i, DC]
-    cc = table[i, CC]
-    L1, g1, B1, cos1 = spring((qh - q) + lo, dc, cc)
-    L2, g2, B2, cos2 = spring((qh + q) + lo, dc, cc)
-    return L1, g1, B1, cos1, L2, g2, B2, cos2
-
-
-@inlined_kernel
 def _segment_stiffness(table, i, B1, cos1, B2, cos2, r1, r2):
     """K of :func:`_statics_kernels.segment_terms` (its operations) from the springs'
-    ``B, cos d`` (:func:`_segment_springs`) at rest lengths r1, r2."""
+    ``B, cos d`` (:func:`_statics_kernels.segment_springs`) at rest lengths r1, r2."""
     cc = table[i, CC]
     return table[i, K1] * (cc * cos1 + r1 * B1) + table[i, K2] * (cc * cos2 + r2 * B2)
 
@@ -264,7 +248,7 @@ def control_law(table, singular, q, tau, delta, rest, stiff, seg_code, unloaded)
         l0 = table[i, L0]
         beyond = abs(qi) >= table[i, QH]
         qs = 0.0 if beyond else qi  # the formulas are evaluated inside the limits only
-        L1, g1, B1, cos1, L2, g2, B2, cos2 = _segment_springs(table, i, qs)
+        L1, g1, B1, cos1, L2, g2, B2, cos2 = segment_springs(table, i, qs)
         k1 = table[i, K1]
         k2 = table[i, K2]
         # segment_terms(table, i, qs, l0, l0), its operations

@@ -49,6 +49,7 @@ __all__ = [
     "TABLE_COLUMNS",
     "chain_gradient",
     "chain_gradient_hessian",
+    "segment_springs",
     "segment_table",
     "segment_terms",
     "segment_torque",
@@ -126,17 +127,27 @@ def spring(d, dc, cc):
 # count of the table it is passed, measured as ~7 % of a release (_jit.inlined_kernel: the same
 # bits)
 @inlined_kernel
-def segment_terms(table, i, q, r1, r2):
-    """``(M, K, dM/dDelta, dK/dDelta)`` of segment ``i`` of ``table`` at angle q, rest r1, r2."""
+def segment_springs(table, i, q):
+    """``(L, g, B, cos d)`` of both springs of segment ``i`` of ``table`` at angle q
+    (:func:`spring`); they depend on the angle alone, so terms at several rest lengths can share
+    one evaluation (``_stages.control_law``)."""
     qh = table[i, QH]
     lo = table[i, LO]
     dc = table[i, DC]
     cc = table[i, CC]
-    k1 = table[i, K1]
-    k2 = table[i, K2]
     # qh - q is exact (Sterbenz) for q within a factor 2 of qh: d keeps every digit there
     L1, g1, B1, cos1 = spring((qh - q) + lo, dc, cc)
     L2, g2, B2, cos2 = spring((qh + q) + lo, dc, cc)
+    return L1, g1, B1, cos1, L2, g2, B2, cos2
+
+
+@inlined_kernel
+def segment_terms(table, i, q, r1, r2):
+    """``(M, K, dM/dDelta, dK/dDelta)`` of segment ``i`` of ``table`` at angle q, rest r1, r2."""
+    L1, g1, B1, cos1, L2, g2, B2, cos2 = segment_springs(table, i, q)
+    cc = table[i, CC]
+    k1 = table[i, K1]
+    k2 = table[i, K2]
     M = k1 * g1 * (L1 - r1) - k2 * g2 * (L2 - r2)
     K = k1 * (cc * cos1 + r1 * B1) + k2 * (cc * cos2 + r2 * B2)
     return M, K, k1 * g1 + k2 * g2, k2 * B2 - k1 * B1
