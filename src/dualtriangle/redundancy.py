@@ -810,10 +810,12 @@ def _ik_checked(
     T = T.reshape(-1, 2)
     n = arm.n
     N = len(T)
-    if single and objective != "linearized" and (n == 3 or (n >= 4 and progress is None)):
+    if single and objective != "linearized":
         # one target: Python scalars around one kernel call (same bits as the batch path)
-        one = _ik_n3_one(arm, T[0], q0, objective, G) if n == 3 else None
-        if n >= 4:
+        one = None
+        if n == 3:
+            one = _ik_n3_one(arm, T[0], q0, objective, G)
+        elif n >= 4 and progress is None:
             one = _ik_general_one(arm, T[0], q0, objective)
         if one is not None:
             return one
