@@ -12,6 +12,9 @@
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 import pytest
 import reference_n3
@@ -388,4 +391,125 @@ def test_curve_sines_from_the_complex_product(arm_name):
                     got = (s2, c2, s3, c3, s23, c23)
                     assert np.all(np.abs(np.subtract(got, by_libm)) <= tol), (target, s, branch)
                     checked += 1
+    assert checked > 300
+
+
+def _atan2_many(y, x):
+    """_n3._atan2 over arrays (one compiled loop, so that a million arguments take ms)."""
+    out = np.empty(len(x))
+    _atan2_loop(np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(x, dtype=float), out)
+    return out
+
+
+@numba.njit
+def _atan2_loop(y, x, out):
+    for i in range(x.shape[0]):
+        out[i] = _n3._atan2(y[i], x[i])
+
+
+@numba.njit
+def _libm_atan2_loop(y, x, out):
+    for i in range(x.shape[0]):
+        out[i] = math.atan2(y[i], x[i])
+
+
+def _libm_atan2(y, x):
+    """libm's atan2 (``math.atan2``, which the refinement calls) over arrays (numpy's
+    ``arctan2`` may be a vectorised one of its own)."""
+    out = np.empty(len(x))
+    _libm_atan2_loop(
+        np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(x, dtype=float), out
+    )
+    return out
+
+
+def test_atan2_within_an_ulp_of_libm():
+    # the grid's inlined atan2 (no call, no branch, so that its loop runs on vectors) against
+    # libm's: at most 1 ulp apart on random arguments of every kind, and the
+    # same signed zeros, multiples of pi / 4, infinities and NaN at the special arguments
+    rng = np.random.default_rng(21)
+    n = 1_000_000
+    th = rng.uniform(-np.pi, np.pi, n)
+    families = {
+        "normal": (rng.normal(size=n), rng.normal(size=n)),
+        "exponents": (
+            rng.normal(size=n) * 10.0 ** rng.uniform(-300, 300, n),
+            rng.normal(size=n) * 10.0 ** rng.uniform(-300, 300, n),
+        ),
+        "circle": (np.sin(th), np.cos(th)),
+        "near the axes": (rng.normal(size=n) * 1e-9, rng.normal(size=n)),
+        "near the diagonals": (
+            (1.0 + 1e-9 * rng.normal(size=n)) * rng.choice([-1.0, 1.0], n),
+            rng.choice([-1.0, 1.0], n),
+        ),
+        # the reduction's thresholds 7/16, 11/16, 19/16, 39/16 of the ratio
+        "thresholds": (
+            rng.choice([0.4375, 0.6875, 1.1875, 2.4375], n) * (1.0 + 1e-15 * rng.normal(size=n)),
+            np.ones(n),
+        ),
+    }
+    for name, (y, x) in families.items():
+        got = _atan2_many(y, x)
+        ref = _libm_atan2(y, x)
+        ulp = np.spacing(np.maximum(np.abs(got), np.abs(ref)))
+        assert np.all(np.abs(got - ref) <= ulp), name
+        assert np.mean(got == ref) > 0.5, name
+    special = np.array([0.0, -0.0, 1.0, -1.0, 1e-310, -1e-310, np.inf, -np.inf, np.nan])
+    y, x = (a.ravel() for a in np.meshgrid(special, special))
+    got = _atan2_many(y, x)
+    ref = _libm_atan2(y, x)
+    same = (got == ref) & (np.signbit(got) == np.signbit(ref))
+    assert np.all(same | (np.isnan(got) & np.isnan(ref)))
+
+
+@pytest.mark.parametrize("arm_name", list(ARMS))
+@pytest.mark.parametrize("name", EXACT)
+def test_grid_is_the_curve_to_an_ulp(arm_name, name):
+    # the grid (vectorised passes, _atan2) against the curve point of libm's atan2
+    # (_curve_point_trig) at every grid point of every piece: q1, cos q3, |sin q3| bit for
+    # bit, q2 and q3 within 1 ulp, the tangent and cos / sin q2 to a few ulps (of their
+    # scale), f and D from those q; and V the best admissible grid value recomputed here
+    arm = ARMS[arm_name]
+    links, lim = arm.link_lengths, arm.joint_limits
+    code = _n3.OBJECTIVE_CODES[name]
+    q0 = q0_for(arm, 2)
+    G = rd.DEFAULT_GRID_POINTS
+    m_grid = _n3._sin2_grid(np.linspace(0.0, 1.0, G))
+    scales = (float(arm.base_offset), float(arm.length_scale), rd.LIMIT_MARGIN)
+    tol = 8.0 * np.spacing(1.0)
+    checked = 0
+    for t in targets(arm, 40, seed=6):
+        pieces, grid, *_ = _n3._new_scratch(G)
+        npieces = _n3._pieces(t[0], t[1], links, lim, *scales, pieces)
+        vgrid = _n3._grid_values(code, pieces, npieces, m_grid, q0, lim, links, grid)
+        best = np.inf
+        for p in range(npieces):
+            g = grid[p]
+            for j in range(G):
+                q1, q2p, q2m, q3p, C3, t2p, t2m, S3, c2p, s2p, c2m, s2m = (
+                    _n3._curve_point_trig(pieces[p], m_grid[j], links)
+                )  # fmt: skip
+                assert (g[_n3._G_Q1, j], g[_n3._G_C3, j], g[_n3._G_S3, j]) == (q1, C3, S3)
+                for row, ref in ((_n3._G_Q2P, q2p), (_n3._G_Q2M, q2m), (_n3._G_Q3P, q3p)):
+                    assert abs(g[row, j] - ref) <= np.spacing(abs(ref)), (t, p, j, row)
+                scale = links.sum() ** 2
+                assert abs(g[_n3._G_T2P, j] - t2p) <= tol * scale
+                assert abs(g[_n3._G_T2M, j] - t2m) <= tol * scale
+                for row, ref in (
+                    (_n3._G_C2P, c2p), (_n3._G_S2P, s2p), (_n3._G_C2M, c2m), (_n3._G_S2M, s2m),
+                ):  # fmt: skip
+                    assert abs(g[row, j] - ref) <= tol, (t, p, j, row)
+                for row_f, row_D, q2, q3 in (
+                    (_n3._G_FP, _n3._G_DP, g[_n3._G_Q2P, j], g[_n3._G_Q3P, j]),
+                    (_n3._G_FM, _n3._G_DM, g[_n3._G_Q2M, j], -g[_n3._G_Q3P, j]),
+                ):
+                    dq = np.array([q1, q2, q3]) - q0
+                    f = rd.objective_value(name, np.array([q1, q2, q3]), q0)
+                    assert abs(g[row_f, j] - f) <= 4 * np.spacing(f), (t, p, j)
+                    D = np.sqrt(np.sum(dq**2)) if name == "min-norm" else f
+                    assert abs(g[row_D, j] - D) <= 4 * np.spacing(D), (t, p, j)
+                    if abs(q1) < lim[0] and abs(q2) < lim[1] and abs(q3) < lim[2]:
+                        best = min(best, g[row_f, j])
+                checked += 1
+        assert vgrid == best
     assert checked > 300

@@ -96,7 +96,9 @@ _PIECE_FIELDS = 9
 # both branches, for the records of :func:`_record`).
 _G_Q1, _G_Q2P, _G_Q2M, _G_Q3P, _G_FP, _G_FM, _G_DP, _G_DM, _G_C3, _G_T2P, _G_T2M = range(11)
 _G_S3, _G_C2P, _G_S2P, _G_C2M, _G_S2M = range(11, 16)
-_GRID_ROWS = 16
+# (and P's factors a, b, c, d and |P|, between the passes of :func:`_grid_values`)
+_G_A, _G_B, _G_C, _G_D, _G_NORM = range(16, 21)
+_GRID_ROWS = 21
 # Records of the cell stack (:func:`_record`): s, q, D, then the candidate functions and
 # their derivatives along the flow.
 _R_S, _R_Q1, _R_Q2, _R_Q3, _R_D, _R_C3, _R_T2 = range(7)
@@ -122,6 +124,21 @@ _F_KNOWN = 3
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 
+# :func:`_atan2`'s constants (fdlibm's s_atan.c and e_atan2.c, Sun Microsystems 1993): the
+# odd polynomial of atan on |t| <= 7/16, and atan(c) = hi + lo (two doubles) at c = 1/2, 1,
+# 3/2 and infinity; pi = _PI_HI + _PI_LO
+_ATAN_POLY = (
+    3.33333333333329318027e-01, -1.99999999998764832476e-01, 1.42857142725034663711e-01,
+    -1.11111104054623557880e-01, 9.09088713343650656196e-02, -7.69187620504482999495e-02,
+    6.66107313738753120669e-02, -5.83357013379057348645e-02, 4.97687799461593236017e-02,
+    -3.65315727442169155270e-02, 1.62858201153657823623e-02,
+)  # fmt: skip
+_ATAN_HALF_HI, _ATAN_HALF_LO = 4.63647609000806093515e-01, 2.26987774529616870924e-17
+_ATAN_ONE_HI, _ATAN_ONE_LO = 7.85398163397448278999e-01, 3.06161699786838301793e-17
+_ATAN_3HALF_HI, _ATAN_3HALF_LO = 9.82793723247329054082e-01, 1.39033110312309984516e-17
+_ATAN_INF_HI, _ATAN_INF_LO = 1.57079632679489655800e00, 6.12323399573676603587e-17
+_PI_HI, _PI_LO = 3.1415926535897931160e00, 1.2246467991473531772e-16
+
 
 # the cell scan's helpers: inlined into their callers (see _jit.inlined_kernel); the entry
 # points, the loops that call these helpers, and the refinement (_itp, _brackets,
@@ -134,6 +151,66 @@ _inlined = inlined_kernel
 def _half_angle(one_minus_c, one_plus_c):
     """``acos(c)`` from ``1 - c`` and ``1 + c`` (accurate near c = +-1; clipped to [0, pi])."""
     return 2.0 * math.atan2(math.sqrt(max(one_minus_c, 0.0)), math.sqrt(max(one_plus_c, 0.0)))
+
+
+@_inlined
+def _atan2(y, x):
+    """``atan2(y, x)`` without a call or a branch, within 1 ulp of libm's ``math.atan2``: the
+    grid's angles (:func:`_grid_angles`), in a loop the compiler can run on vectors.
+
+    fdlibm's method (s_atan.c, e_atan2.c): with ``a = |y|``, ``b = |x|``, atan(a / b) =
+    ``atan(c) + atan(t)``, ``t = (a - c b) / (b + c a)`` for c = 0, 1/2, 1, 3/2 by the ratio
+    a / b (``t = -b / a`` about infinity; one division in every case, from a and b directly),
+    so that |t| <= 7/16, then fdlibm's polynomial; atan(c) in two doubles. The quadrant from
+    the signs of x and y (``copysign``), pi in two doubles (about the y axis, pi/2 -+
+    atan(b / a) directly). Zeros, infinities and NaN give libm's values (a = b: t = 0
+    exactly, also for two infinities; a = b = 0: t = 0). Finite arguments must stay below
+    1e307 in magnitude (``2 b + a`` must not overflow; the grid's are of the order of the
+    arm's size squared). Measured against ``math.atan2``: at most 1 ulp apart on 6e6 random
+    arguments (normal, a wide exponent range, the unit circle, near the axes and the
+    diagonals, at the reduction's thresholds), equal on 80-98 %; the signed zeros, multiples
+    of pi/4, infinities and NaN equal (``tests/test_redundancy_n3.py::
+    test_atan2_within_an_ulp_of_libm``).
+    """
+    a = abs(y)
+    b = abs(x)
+    west = math.copysign(1.0, x) < 0.0  # x < 0 or x = -0: atan2 = pi - atan(a / b)
+    flip = west
+    # arithmetic only in the branches, so that the compiler makes selects of them
+    hi = lo = 0.0
+    num = a
+    den = b
+    if a < 0.4375 * b or a == 0.0:
+        pass
+    elif a < 0.6875 * b:
+        num = 2.0 * a - b
+        den = 2.0 * b + a
+        hi, lo = _ATAN_HALF_HI, _ATAN_HALF_LO
+    elif a < 1.1875 * b or a == b:
+        num = a - b
+        den = a + b
+        hi, lo = _ATAN_ONE_HI, _ATAN_ONE_LO
+    elif a < 2.4375 * b:
+        num = a - 1.5 * b
+        den = b + 1.5 * a
+        hi, lo = _ATAN_3HALF_HI, _ATAN_3HALF_LO
+    else:
+        # pi/2 -+ atan(b / a) directly, without the flip (whose rounding would move pi/2
+        # itself by an ulp where b / a is 0)
+        num = b if west else -b
+        den = a
+        hi, lo = _ATAN_INF_HI, _ATAN_INF_LO
+        flip = False
+    t = num / (1.0 if den == 0.0 else den)
+    t = 0.0 if a == b else t
+    p = _ATAN_POLY
+    z = t * t
+    w = z * z
+    s1 = z * (p[0] + w * (p[2] + w * (p[4] + w * (p[6] + w * (p[8] + w * p[10])))))
+    s2 = w * (p[1] + w * (p[3] + w * (p[5] + w * (p[7] + w * p[9]))))
+    r = t - t * (s1 + s2) if hi == 0.0 else hi - ((t * (s1 + s2) - lo) - t)
+    r = _PI_HI - (r - _PI_LO) if flip else r
+    return math.copysign(r, y)
 
 
 @_inlined
@@ -280,6 +357,13 @@ def _branch_trig(c2, s2, C3, S3, bsign):
 def _curve_parts(pc, m, links):
     """What both branches share at ``m`` of piece ``pc`` (:func:`_curve_point`): q1, C3 = cos
     q3, S3 = |sin q3|, q3 on branch +1, and P's factors ``v = a + i b``, ``c + i d``."""
+    q1, C3, S3, a, b, c, d = _curve_factors(pc, m, links)
+    return q1, C3, S3, math.atan2(S3, C3), a, b, c, d
+
+
+@_inlined
+def _curve_factors(pc, m, links):
+    """:func:`_curve_parts` without q3: ``q1, C3, S3, a, b, c, d`` (no atan2)."""
     l1 = links[0]
     l2 = links[1]
     l3 = links[2]
@@ -296,12 +380,35 @@ def _curve_parts(pc, m, links):
     w = min(max(pc[_K] * dcos + pc[_WF], 0.0), 2.0)
     C3 = 1.0 - w
     S3 = math.sqrt((2.0 - w) * w)
-    q3p = math.atan2(S3, C3)
     a = pc[_R] * cu - l1
     b = -(pc[_R] * su)
     c = C3 * l3 + l2
     d = S3 * l3
-    return pc[_Q1F] + e, C3, S3, q3p, a, b, c, d
+    return pc[_Q1F] + e, C3, S3, a, b, c, d
+
+
+@_inlined
+def _grid_angles(C3, S3, a, b, c, d, l1, l2, l3):
+    """:func:`_curve_point_trig`'s angles and tangent from :func:`_curve_factors`' values, with
+    :func:`_atan2` for ``math.atan2`` (within 1 ulp of it) and no branch (the unit vector
+    exp(i q2) = P / |P| unguarded: :func:`_grid_values` falls back to cos / sin of q2 where
+    |P| is 0 or not finite, as :func:`_unit` does): ``q3p, q2p, q2m, t2p, t2m, c2p, s2p, c2m,
+    s2m, |P|``; the link lengths ``l1, l2, l3``."""
+    q3p = _atan2(S3, C3)
+    bc = b * c
+    ad = a * d
+    ac = a * c
+    bd = b * d
+    q2p = _atan2(bc - ad, ac + bd)
+    q2m = _atan2(bc + ad, ac - bd)
+    norm_P = math.sqrt((a * a + b * b) * (c * c + d * d))
+    s23p = ((bc - ad) * C3 + (ac + bd) * S3) / norm_P
+    s23m = ((bc + ad) * C3 - (ac - bd) * S3) / norm_P
+    t2p = -l1 * l3 * s23p - l2 * l3 * S3
+    t2m = -l1 * l3 * s23m + l2 * l3 * S3
+    inv = 1.0 / norm_P
+    return (q3p, q2p, q2m, t2p, t2m, (ac + bd) * inv, (bc - ad) * inv, (ac - bd) * inv,
+            (bc + ad) * inv, norm_P)  # fmt: skip
 
 
 @_inlined
@@ -367,17 +474,28 @@ def _candidate_functions(obj, q1, q2, q3, q0, limits, links, limit_margin, deriv
         c23 = math.cos(q2 + q3)
         c3 = math.cos(q3)
         c2 = math.cos(q2)
-    _candidate_functions_trig(
-        obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links, limit_margin, deriv, F, dF
-    )
+    out = np.zeros((1, 2 * _MAX_FUNCTIONS))
+    _candidate_functions_trig(obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links,
+                              limit_margin, deriv, out, 0, 0, _MAX_FUNCTIONS)  # fmt: skip
+    nf = _N_FUNCTIONS[obj]
+    for k in range(nf):
+        F[k] = out[0, k]
+    if deriv:
+        for k in range(nf):
+            dF[k] = out[0, _MAX_FUNCTIONS + k]
+        if obj == MIN_NORM:
+            for k in range(_MN_T, _MN_T + 6):
+                dF[k] = out[0, _MAX_FUNCTIONS + k]
 
 
+# fmt: off
 @_inlined
-def _candidate_functions_trig(
-    obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links, limit_margin, deriv, F, dF
-):
+def _candidate_functions_trig(obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links,
+                              limit_margin, deriv, out, row, f0, d0):
     """:func:`_candidate_functions` from given sines and cosines of q2, q3 and q2 + q3 (the
-    cosines are read only with ``deriv``)."""
+    cosines are read only with ``deriv``): F_k to ``out[row, f0 + k]``, dF_k to
+    ``out[row, d0 + k]``. (Written by index: views of ``out`` made here, once per record or
+    ITP step, would cost numba's reference counts of ``out``, atomic operations.)"""
     l1 = links[0]
     l2 = links[1]
     l3 = links[2]
@@ -397,68 +515,69 @@ def _candidate_functions_trig(
         d2 = -a23 * (t2 + t3) - d1
         d3 = (l1 * l2 * c2 + a23) * t2 + a23 * t3
     if obj == SUM_ABS:
-        F[0] = dq1
-        F[1] = dq2
-        F[2] = dq3
-        F[3] = t1 + t2 + t3
-        F[4] = t1 + t2 - t3
-        F[5] = t1 - t2 + t3
-        F[6] = t1 - t2 - t3
+        out[row, f0] = dq1
+        out[row, f0 + 1] = dq2
+        out[row, f0 + 2] = dq3
+        out[row, f0 + 3] = t1 + t2 + t3
+        out[row, f0 + 4] = t1 + t2 - t3
+        out[row, f0 + 5] = t1 - t2 + t3
+        out[row, f0 + 6] = t1 - t2 - t3
         j = 7
         if deriv:
-            dF[0] = t1
-            dF[1] = t2
-            dF[2] = t3
-            dF[3] = d1 + d2 + d3
-            dF[4] = d1 + d2 - d3
-            dF[5] = d1 - d2 + d3
-            dF[6] = d1 - d2 - d3
+            out[row, d0] = t1
+            out[row, d0 + 1] = t2
+            out[row, d0 + 2] = t3
+            out[row, d0 + 3] = d1 + d2 + d3
+            out[row, d0 + 4] = d1 + d2 - d3
+            out[row, d0 + 5] = d1 - d2 + d3
+            out[row, d0 + 6] = d1 - d2 - d3
     elif obj == MAX_ABS:
-        F[0] = dq1
-        F[1] = dq2
-        F[2] = dq3
-        F[3] = t1
-        F[4] = t2
-        F[5] = t3
-        F[6] = dq1 - dq2
-        F[7] = dq1 - dq3
-        F[8] = dq2 - dq3
-        F[9] = dq1 + dq2
-        F[10] = dq1 + dq3
-        F[11] = dq2 + dq3
+        out[row, f0] = dq1
+        out[row, f0 + 1] = dq2
+        out[row, f0 + 2] = dq3
+        out[row, f0 + 3] = t1
+        out[row, f0 + 4] = t2
+        out[row, f0 + 5] = t3
+        out[row, f0 + 6] = dq1 - dq2
+        out[row, f0 + 7] = dq1 - dq3
+        out[row, f0 + 8] = dq2 - dq3
+        out[row, f0 + 9] = dq1 + dq2
+        out[row, f0 + 10] = dq1 + dq3
+        out[row, f0 + 11] = dq2 + dq3
         j = 12
         if deriv:
-            dF[0] = t1
-            dF[1] = t2
-            dF[2] = t3
-            dF[3] = d1
-            dF[4] = d2
-            dF[5] = d3
-            dF[6] = t1 - t2
-            dF[7] = t1 - t3
-            dF[8] = t2 - t3
-            dF[9] = t1 + t2
-            dF[10] = t1 + t3
-            dF[11] = t2 + t3
+            out[row, d0] = t1
+            out[row, d0 + 1] = t2
+            out[row, d0 + 2] = t3
+            out[row, d0 + 3] = d1
+            out[row, d0 + 4] = d2
+            out[row, d0 + 5] = d3
+            out[row, d0 + 6] = t1 - t2
+            out[row, d0 + 7] = t1 - t3
+            out[row, d0 + 8] = t2 - t3
+            out[row, d0 + 9] = t1 + t2
+            out[row, d0 + 10] = t1 + t3
+            out[row, d0 + 11] = t2 + t3
     else:
-        F[0] = dq1 * t1 + dq2 * t2 + dq3 * t3
+        out[row, f0] = dq1 * t1 + dq2 * t2 + dq3 * t3
         j = 1
         if deriv:
-            dF[0] = (t1 * t1 + t2 * t2 + t3 * t3) + (dq1 * d1 + dq2 * d2 + dq3 * d3)
+            out[row, d0] = (t1 * t1 + t2 * t2 + t3 * t3) + (dq1 * d1 + dq2 * d2 + dq3 * d3)
             # t and Dt themselves, for the local bounds of :func:`_classify`
-            dF[_MN_T] = t1
-            dF[_MN_T + 1] = t2
-            dF[_MN_T + 2] = t3
-            dF[_MN_T + 3] = d1
-            dF[_MN_T + 4] = d2
-            dF[_MN_T + 5] = d3
-    F[j] = abs(q1) - (limits[0] - limit_margin)
-    F[j + 1] = abs(q2) - (limits[1] - limit_margin)
-    F[j + 2] = abs(q3) - (limits[2] - limit_margin)
+            out[row, d0 + _MN_T] = t1
+            out[row, d0 + _MN_T + 1] = t2
+            out[row, d0 + _MN_T + 2] = t3
+            out[row, d0 + _MN_T + 3] = d1
+            out[row, d0 + _MN_T + 4] = d2
+            out[row, d0 + _MN_T + 5] = d3
+    out[row, f0 + j] = abs(q1) - (limits[0] - limit_margin)
+    out[row, f0 + j + 1] = abs(q2) - (limits[1] - limit_margin)
+    out[row, f0 + j + 2] = abs(q3) - (limits[2] - limit_margin)
     if deriv:
-        dF[j] = np.sign(q1) * t1
-        dF[j + 1] = np.sign(q2) * t2
-        dF[j + 2] = np.sign(q3) * t3
+        out[row, d0 + j] = np.sign(q1) * t1
+        out[row, d0 + j + 1] = np.sign(q2) * t2
+        out[row, d0 + j + 2] = np.sign(q3) * t3
+# fmt: on
 
 
 @_inlined
@@ -525,15 +644,12 @@ def _function_at(obj, k, deriv, pc, s, bsign, q0, limits, links, limit_margin, f
     fs[_F_Q, 0] = q1
     fs[_F_Q, 1] = q2
     fs[_F_Q, 2] = q3
-    F = fs[_F_EVAL, :_MAX_FUNCTIONS]
-    if deriv:
-        dF = fs[_F_EVAL, _MAX_FUNCTIONS:]
-        _candidate_functions_trig(obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links,
-                                  limit_margin, True, F, dF)  # fmt: skip
-        return dF[k]
+    # values to row _F_EVAL of fs (written by index: no views, see _candidate_functions_trig)
     _candidate_functions_trig(obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links,
-                              limit_margin, False, F, F)  # fmt: skip
-    return F[k]
+                              limit_margin, deriv, fs, _F_EVAL, 0, _MAX_FUNCTIONS)  # fmt: skip
+    if deriv:
+        return fs[_F_EVAL, _MAX_FUNCTIONS + k]
+    return fs[_F_EVAL, k]
 
 
 @kernel
@@ -693,48 +809,94 @@ def _grid_values(obj, pieces, npieces, m_grid, q0, limits, links, grid):
     """The curve on the grid of every piece, and f and D of both branches.
 
     Returns the best admissible grid value V (inf if there is none).
+
+    Four passes over a piece's grid points: the curve's factors (:func:`_curve_factors`,
+    libm's sine and cosine each); the angles and the tangent (:func:`_grid_angles`: no call and
+    no branch, so that the compiler runs the loop on vectors; q2, q3 within 1 ulp of libm's
+    atan2); f and D (vectors too; a loop of its own, as one loop with all the stores was not
+    vectorised); the fallback of exp(i q2) where |P| is 0 or not finite and the best value.
+    The refinement (:func:`_point`, :func:`_point_trig`: halvings, ITP, the candidates at
+    bracket ends) keeps libm's atan2, so a grid point met there again may differ in the last
+    bit of q2 or q3: a rounding-level difference, which the bounds' rounding allowance
+    (:func:`_arc_bound`) covers as it covers libm's rounding.
     """
     G = m_grid.shape[0]
     vbest = np.inf
+    # scalars, not array reads, inside the vector loop (which could not tell them from the
+    # grid's stores)
+    q01 = q0[0]
+    q02 = q0[1]
+    q03 = q0[2]
+    l1 = links[0]
+    l2 = links[1]
+    l3 = links[2]
     for p in range(npieces):
         pc = pieces[p]
         g = grid[p]
         for j in range(G):
-            q1, q2p, q2m, q3p, c3, t2p, t2m, s3, c2p, s2p, c2m, s2m = _curve_point_trig(
-                pc, m_grid[j], links
-            )
-            g[_G_S3, j] = s3
+            q1, C3, S3, a, b, c, d = _curve_factors(pc, m_grid[j], links)
+            g[_G_Q1, j] = q1
+            g[_G_C3, j] = C3
+            g[_G_S3, j] = S3
+            g[_G_A, j] = a
+            g[_G_B, j] = b
+            g[_G_C, j] = c
+            g[_G_D, j] = d
+        for j in range(G):
+            q3p, q2p, q2m, t2p, t2m, c2p, s2p, c2m, s2m, norm_P = _grid_angles(
+                g[_G_C3, j], g[_G_S3, j], g[_G_A, j], g[_G_B, j], g[_G_C, j], g[_G_D, j], l1, l2,
+                l3,
+            )  # fmt: skip
+            g[_G_Q2P, j] = q2p
+            g[_G_Q2M, j] = q2m
+            g[_G_Q3P, j] = q3p
+            g[_G_T2P, j] = t2p
+            g[_G_T2M, j] = t2m
             g[_G_C2P, j] = c2p
             g[_G_S2P, j] = s2p
             g[_G_C2M, j] = c2m
             g[_G_S2M, j] = s2m
-            g[_G_Q1, j] = q1
-            g[_G_Q2P, j] = q2p
-            g[_G_Q2M, j] = q2m
-            g[_G_Q3P, j] = q3p
-            g[_G_C3, j] = c3
-            g[_G_T2P, j] = t2p
-            g[_G_T2M, j] = t2m
-            dq1 = q1 - q0[0]
-            ok13 = abs(q1) < limits[0] and q3p < limits[2]
-            for bi in range(2):
-                q2 = q2p if bi == 0 else q2m
-                q3 = q3p if bi == 0 else -q3p
-                dq2 = q2 - q0[1]
-                dq3 = q3 - q0[2]
-                if obj == MIN_NORM:
-                    f = (dq2 * dq2 + dq3 * dq3) + dq1 * dq1
-                    D = math.sqrt(f)
-                elif obj == SUM_ABS:
-                    f = (abs(dq2) + abs(dq3)) + abs(dq1)
-                    D = f
-                else:
-                    f = max(max(abs(dq2), abs(dq3)), abs(dq1))
-                    D = f
-                g[_G_FP if bi == 0 else _G_FM, j] = f
-                g[_G_DP if bi == 0 else _G_DM, j] = D
-                if ok13 and abs(q2) < limits[1] and f < vbest:
-                    vbest = f
+            g[_G_NORM, j] = norm_P
+        for j in range(G):
+            q2p = g[_G_Q2P, j]
+            q2m = g[_G_Q2M, j]
+            q3p = g[_G_Q3P, j]
+            dq1 = g[_G_Q1, j] - q01
+            dq2p = q2p - q02
+            dq2m = q2m - q02
+            dq3p = q3p - q03
+            dq3m = -q3p - q03
+            if obj == MIN_NORM:
+                fp = (dq2p * dq2p + dq3p * dq3p) + dq1 * dq1
+                fm = (dq2m * dq2m + dq3m * dq3m) + dq1 * dq1
+                Dp = math.sqrt(fp)
+                Dm = math.sqrt(fm)
+            elif obj == SUM_ABS:
+                fp = (abs(dq2p) + abs(dq3p)) + abs(dq1)
+                fm = (abs(dq2m) + abs(dq3m)) + abs(dq1)
+                Dp = fp
+                Dm = fm
+            else:
+                fp = max(max(abs(dq2p), abs(dq3p)), abs(dq1))
+                fm = max(max(abs(dq2m), abs(dq3m)), abs(dq1))
+                Dp = fp
+                Dm = fm
+            g[_G_FP, j] = fp
+            g[_G_FM, j] = fm
+            g[_G_DP, j] = Dp
+            g[_G_DM, j] = Dm
+        for j in range(G):
+            norm_P = g[_G_NORM, j]
+            if not (norm_P > 0.0 and norm_P < np.inf):  # as _unit
+                g[_G_C2P, j] = math.cos(g[_G_Q2P, j])
+                g[_G_S2P, j] = math.sin(g[_G_Q2P, j])
+                g[_G_C2M, j] = math.cos(g[_G_Q2M, j])
+                g[_G_S2M, j] = math.sin(g[_G_Q2M, j])
+            if abs(g[_G_Q1, j]) < limits[0] and g[_G_Q3P, j] < limits[2]:
+                if abs(g[_G_Q2P, j]) < limits[1] and g[_G_FP, j] < vbest:
+                    vbest = g[_G_FP, j]
+                if abs(g[_G_Q2M, j]) < limits[1] and g[_G_FM, j] < vbest:
+                    vbest = g[_G_FM, j]
     return vbest
 
 
@@ -931,7 +1093,7 @@ def _record(obj, rec, i, s, q1, q2, q3, trig, q0, limits, links, limit_margin):
         rec[i, _R_D] = max(max(abs(dq2), abs(dq3)), abs(dq1))
     _candidate_functions_trig(
         obj, q1, q2, q3, s2, c2, s3, c3, s23, c23, q0, limits, links, limit_margin, True,
-        rec[i, _R_F : _R_F + _MAX_FUNCTIONS], rec[i, _R_DF : _R_DF + _MAX_FUNCTIONS],
+        rec, i, _R_F, _R_DF,
     )  # fmt: skip
     rec[i, _R_C3] = c3
     # t2: the derivative of dq2 (function 1) for sum-abs and max-abs, stored for min-norm
