@@ -464,11 +464,13 @@ def test_atan2_within_an_ulp_of_libm():
 
 @pytest.mark.parametrize("arm_name", list(ARMS))
 @pytest.mark.parametrize("name", EXACT)
-def test_grid_is_the_curve_to_an_ulp(arm_name, name):
-    # the grid (vectorised passes, _atan2) against the curve point of libm's atan2
-    # (_curve_point_trig) at every grid point of every piece: q1, cos q3, |sin q3| bit for
-    # bit, q2 and q3 within 1 ulp, the tangent and cos / sin q2 to a few ulps (of their
-    # scale), f and D from those q; and V the best admissible grid value recomputed here
+def test_grid_is_the_curve_to_the_rounding_level(arm_name, name):
+    # the grid (vectorised passes, _sincos and _atan2) against the curve point of libm's sin,
+    # cos and atan2 (_curve_point_trig) at every grid point of every piece: q1 bit for bit,
+    # cos q3, |sin q3|, q2, q3 and the tangent to 1e-12 (rounding: up to 2e-14 measured where
+    # q3 is near pi), the end-point as close to the target; the grid's own cos / sin of q2 and
+    # |sin q3| those of its q to a few ulps, f and D from its q; and V the best admissible
+    # grid value recomputed here
     arm = ARMS[arm_name]
     links, lim = arm.link_lengths, arm.joint_limits
     code = _n3.OBJECTIVE_CODES[name]
@@ -477,6 +479,7 @@ def test_grid_is_the_curve_to_an_ulp(arm_name, name):
     m_grid = _n3._sin2_grid(np.linspace(0.0, 1.0, G))
     scales = (float(arm.base_offset), float(arm.length_scale), rd.LIMIT_MARGIN)
     tol = 8.0 * np.spacing(1.0)
+    scale = links.sum() ** 2
     checked = 0
     for t in targets(arm, 40, seed=6):
         pieces, grid, *_ = _n3._new_scratch(G)
@@ -486,30 +489,71 @@ def test_grid_is_the_curve_to_an_ulp(arm_name, name):
         for p in range(npieces):
             g = grid[p]
             for j in range(G):
-                q1, q2p, q2m, q3p, C3, t2p, t2m, S3, c2p, s2p, c2m, s2m = (
-                    _n3._curve_point_trig(pieces[p], m_grid[j], links)
-                )  # fmt: skip
-                assert (g[_n3._G_Q1, j], g[_n3._G_C3, j], g[_n3._G_S3, j]) == (q1, C3, S3)
-                for row, ref in ((_n3._G_Q2P, q2p), (_n3._G_Q2M, q2m), (_n3._G_Q3P, q3p)):
-                    assert abs(g[row, j] - ref) <= np.spacing(abs(ref)), (t, p, j, row)
-                scale = links.sum() ** 2
-                assert abs(g[_n3._G_T2P, j] - t2p) <= tol * scale
-                assert abs(g[_n3._G_T2M, j] - t2m) <= tol * scale
+                q1, q2p, q2m, q3p, C3, t2p, t2m, S3, *_ = _n3._curve_point_trig(
+                    pieces[p], m_grid[j], links
+                )
+                assert g[_n3._G_Q1, j] == q1
                 for row, ref in (
-                    (_n3._G_C2P, c2p), (_n3._G_S2P, s2p), (_n3._G_C2M, c2m), (_n3._G_S2M, s2m),
+                    (_n3._G_C3, C3), (_n3._G_S3, S3), (_n3._G_Q2P, q2p), (_n3._G_Q2M, q2m),
+                    (_n3._G_Q3P, q3p),
                 ):  # fmt: skip
-                    assert abs(g[row, j] - ref) <= tol, (t, p, j, row)
-                for row_f, row_D, q2, q3 in (
-                    (_n3._G_FP, _n3._G_DP, g[_n3._G_Q2P, j], g[_n3._G_Q3P, j]),
-                    (_n3._G_FM, _n3._G_DM, g[_n3._G_Q2M, j], -g[_n3._G_Q3P, j]),
+                    assert abs(g[row, j] - ref) <= 1e-12, (t, p, j, row)
+                assert abs(g[_n3._G_T2P, j] - t2p) <= 1e-12 * scale
+                assert abs(g[_n3._G_T2M, j] - t2m) <= 1e-12 * scale
+                assert abs(g[_n3._G_S3, j] - np.sin(g[_n3._G_Q3P, j])) <= tol
+                for row_q2, row_c2, row_s2, row_f, row_D, branch, q2_libm in (
+                    (_n3._G_Q2P, _n3._G_C2P, _n3._G_S2P, _n3._G_FP, _n3._G_DP, 1.0, q2p),
+                    (_n3._G_Q2M, _n3._G_C2M, _n3._G_S2M, _n3._G_FM, _n3._G_DM, -1.0, q2m),
                 ):
-                    dq = np.array([q1, q2, q3]) - q0
-                    f = rd.objective_value(name, np.array([q1, q2, q3]), q0)
+                    q = np.array([q1, g[row_q2, j], branch * g[_n3._G_Q3P, j]])
+                    q_libm = np.array([q1, q2_libm, branch * q3p])
+                    assert (
+                        np.hypot(*(kin.endpoint(arm, q) - t))
+                        <= np.hypot(*(kin.endpoint(arm, q_libm) - t)) + 1e-12 * arm.length_scale
+                    )
+                    assert abs(g[row_c2, j] - np.cos(q[1])) <= tol
+                    assert abs(g[row_s2, j] - np.sin(q[1])) <= tol
+                    f = rd.objective_value(name, q, q0)
                     assert abs(g[row_f, j] - f) <= 4 * np.spacing(f), (t, p, j)
-                    D = np.sqrt(np.sum(dq**2)) if name == "min-norm" else f
+                    D = np.sqrt(f) if name == "min-norm" else f
                     assert abs(g[row_D, j] - D) <= 4 * np.spacing(D), (t, p, j)
-                    if abs(q1) < lim[0] and abs(q2) < lim[1] and abs(q3) < lim[2]:
+                    if np.all(np.abs(q) < lim):
                         best = min(best, g[row_f, j])
                 checked += 1
         assert vgrid == best
     assert checked > 300
+
+
+@numba.njit
+def _sincos_loops(x, s, c, s_libm, c_libm):
+    for i in range(x.shape[0]):
+        s[i], c[i] = _n3._sincos(x[i])
+        s_libm[i] = math.sin(x[i])
+        c_libm[i] = math.cos(x[i])
+
+
+def test_sincos_within_an_ulp_of_libm():
+    # the grid's inlined sine and cosine (no call, no branch) against libm's: within 1 ulp,
+    # and within 6e-26 (far below the ulp of the values they are combined with, of the order
+    # of 1) where they are near 0, on [-2 pi, 2 pi] (the grid's |e / 2| <= pi)
+    rng = np.random.default_rng(22)
+    n = 1_000_000
+    k = rng.integers(-4, 5, n)
+    families = {
+        "[-2 pi, 2 pi]": rng.uniform(-2.0 * np.pi, 2.0 * np.pi, n),
+        "near k pi/2": k * (np.pi / 2) * (1.0 + 1e-12 * rng.normal(size=n))
+        + 1e-9 * rng.normal(size=n),
+        "near odd pi/4": (k + 0.5) * (np.pi / 2) + 1e-14 * rng.normal(size=n),
+        "tiny": 1e-8 * rng.normal(size=n),
+    }
+    for name, x in families.items():
+        s, c, s_libm, c_libm = (np.empty(n) for _ in range(4))
+        _sincos_loops(x, s, c, s_libm, c_libm)
+        for got, ref in ((s, s_libm), (c, c_libm)):
+            err = np.abs(got - ref)
+            assert np.all((err <= np.spacing(np.abs(ref))) | (err <= 6e-26)), name
+            assert np.mean(got == ref) > 0.5, name
+    s, c, s_libm, c_libm = (np.empty(3) for _ in range(4))
+    _sincos_loops(np.array([0.0, -0.0, np.nan]), s, c, s_libm, c_libm)
+    assert s[0] == 0.0 and c[0] == 1.0 and s[1] == 0.0 and c[1] == 1.0
+    assert np.isnan(s[2]) and np.isnan(c[2])

@@ -138,6 +138,19 @@ _ATAN_ONE_HI, _ATAN_ONE_LO = 7.85398163397448278999e-01, 3.06161699786838301793e
 _ATAN_3HALF_HI, _ATAN_3HALF_LO = 9.82793723247329054082e-01, 1.39033110312309984516e-17
 _ATAN_INF_HI, _ATAN_INF_LO = 1.57079632679489655800e00, 6.12323399573676603587e-17
 _PI_HI, _PI_LO = 3.1415926535897931160e00, 1.2246467991473531772e-16
+# :func:`_sincos`'s constants (fdlibm's k_sin.c, k_cos.c, e_rem_pio2.c): the polynomials of
+# sin and cos on |r| <= pi/4, and pi/2 = _PIO2_1 + _PIO2_1T (_PIO2_1 of 33 bits, so that
+# k _PIO2_1 is exact for |k| < 2^20)
+_SIN_POLY = (
+    -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+    2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10,
+)  # fmt: skip
+_COS_POLY = (
+    4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+    -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11,
+)  # fmt: skip
+_PIO2_1, _PIO2_1T = 1.57079632673412561417e00, 6.07710050650619224932e-11
+_INV_PIO2 = 6.36619772367581382433e-01
 
 
 # the cell scan's helpers: inlined into their callers (see _jit.inlined_kernel); the entry
@@ -211,6 +224,39 @@ def _atan2(y, x):
     r = t - t * (s1 + s2) if hi == 0.0 else hi - ((t * (s1 + s2) - lo) - t)
     r = _PI_HI - (r - _PI_LO) if flip else r
     return math.copysign(r, y)
+
+
+@_inlined
+def _sincos(x):
+    """``(sin x, cos x)`` without a call or a branch, for |x| <= 2 pi (the grid's
+    :func:`_factors_at`: x = e/2, |e| <= 2 pi): within 1 ulp of libm's ``math.sin`` /
+    ``math.cos``, and within 6e-26 where they are near 0 (the reduction's error; the values
+    are combined with terms of the order of 1).
+
+    fdlibm's method: x = k pi/2 + r with the nearest k (``pi/2`` in two doubles, the first of
+    33 bits: k pi/2 exact), |r| <= pi/4; fdlibm's polynomials of sin and cos at r; the
+    quadrant k mod 4 swaps them and sets the signs (selects). Measured against libm on 5e6
+    random arguments in [-2 pi, 2 pi], near multiples of pi/2 and odd multiples of pi/4, and
+    tiny ones (``tests/test_redundancy_n3.py::test_sincos_within_an_ulp_of_libm``).
+    """
+    k = np.floor(x * _INV_PIO2 + 0.5)
+    r = (x - k * _PIO2_1) - k * _PIO2_1T
+    z = r * r
+    sp = _SIN_POLY
+    sin_r = r + z * r * (sp[0] + z * (sp[1] + z * (sp[2] + z * (sp[3] + z * (sp[4] + z * sp[5])))))
+    cp = _COS_POLY
+    w = z * z
+    tail = z * (cp[0] + z * (cp[1] + z * cp[2])) + w * w * (cp[3] + z * (cp[4] + z * cp[5]))
+    hz = 0.5 * z
+    one_hz = 1.0 - hz
+    cos_r = one_hz + (((1.0 - one_hz) - hz) + z * tail)
+    q = k - 4.0 * np.floor(0.25 * k)  # k mod 4, exactly (k is a small integer)
+    odd = q == 1.0 or q == 3.0
+    s = cos_r if odd else sin_r
+    c = sin_r if odd else cos_r
+    s = -s if q >= 2.0 else s
+    c = -c if (q == 1.0 or q == 2.0) else c
+    return s, c
 
 
 @_inlined
@@ -357,34 +403,42 @@ def _branch_trig(c2, s2, C3, S3, bsign):
 def _curve_parts(pc, m, links):
     """What both branches share at ``m`` of piece ``pc`` (:func:`_curve_point`): q1, C3 = cos
     q3, S3 = |sin q3|, q3 on branch +1, and P's factors ``v = a + i b``, ``c + i d``."""
-    q1, C3, S3, a, b, c, d = _curve_factors(pc, m, links)
+    q1, C3, S3, a, b, c, d = _curve_factors(pc, m, links, False)
     return q1, C3, S3, math.atan2(S3, C3), a, b, c, d
 
 
 @_inlined
-def _curve_factors(pc, m, links):
-    """:func:`_curve_parts` without q3: ``q1, C3, S3, a, b, c, d`` (no atan2)."""
-    l1 = links[0]
-    l2 = links[1]
-    l3 = links[2]
-    cuf = pc[_CUF]
-    suf = pc[_SUF]
+def _curve_factors(pc, m, links, fast):
+    """:func:`_curve_parts` without q3: ``q1, C3, S3, a, b, c, d`` (no atan2); with ``fast``
+    the sine and cosine of e/2 from :func:`_sincos` (the grid), else from libm."""
     e = pc[_LENGTH] * m * pc[_SIGMA] + pc[_ESTART]
+    return _factors_at(e, pc[_CUF], pc[_SUF], pc[_K], pc[_WF], pc[_R], pc[_Q1F], links[0],
+                       links[1], links[2], fast)  # fmt: skip
+
+
+@_inlined
+def _factors_at(e, cuf, suf, K, wf, R, q1f, l1, l2, l3, fast):
+    """:func:`_curve_factors` at ``e`` from the piece's fields and the link lengths (scalars:
+    the grid's loop reads no array but its own)."""
     h = 0.5 * e
-    sh = math.sin(h)
-    se = math.cos(h) * sh * 2.0  # sin e
+    if fast:
+        sh, ch = _sincos(h)
+    else:
+        sh = math.sin(h)
+        ch = math.cos(h)
+    se = ch * sh * 2.0  # sin e
     ome = sh * sh * 2.0  # 1 - cos e
     dcos = ome * (-cuf) - suf * se  # cos u - cos u_f
     su = (suf - suf * ome) + cuf * se  # sin u = sin u_f cos e + cos u_f sin e
     cu = cuf + dcos
-    w = min(max(pc[_K] * dcos + pc[_WF], 0.0), 2.0)
+    w = min(max(K * dcos + wf, 0.0), 2.0)
     C3 = 1.0 - w
     S3 = math.sqrt((2.0 - w) * w)
-    a = pc[_R] * cu - l1
-    b = -(pc[_R] * su)
+    a = R * cu - l1
+    b = -(R * su)
     c = C3 * l3 + l2
     d = S3 * l3
-    return pc[_Q1F] + e, C3, S3, a, b, c, d
+    return q1f + e, C3, S3, a, b, c, d
 
 
 @_inlined
@@ -810,14 +864,17 @@ def _grid_values(obj, pieces, npieces, m_grid, q0, limits, links, grid):
 
     Returns the best admissible grid value V (inf if there is none).
 
-    Four passes over a piece's grid points: the curve's factors (:func:`_curve_factors`,
-    libm's sine and cosine each); the angles and the tangent (:func:`_grid_angles`: no call and
-    no branch, so that the compiler runs the loop on vectors; q2, q3 within 1 ulp of libm's
-    atan2); f and D (vectors too; a loop of its own, as one loop with all the stores was not
-    vectorised); the fallback of exp(i q2) where |P| is 0 or not finite and the best value.
+    Four passes over a piece's grid points, the first three without a call or a branch, so
+    that the compiler runs them on vectors: the curve's factors (:func:`_factors_at`, the sine
+    and cosine of e/2 from :func:`_sincos`, within 1 ulp of libm's); the angles and the tangent
+    (:func:`_grid_angles`, :func:`_atan2` within 1 ulp of libm's atan2); f and D (a loop of
+    their own: one loop with all the stores was not vectorised); then the fallback of
+    exp(i q2) where |P| is 0 or not finite, and the best value. The grid's values are those of
+    libm's functions to the rounding level (measured: q within 2e-14 rad, the tangent
+    likewise; ``tests/test_redundancy_n3.py::test_grid_is_the_curve_to_the_rounding_level``).
     The refinement (:func:`_point`, :func:`_point_trig`: halvings, ITP, the candidates at
-    bracket ends) keeps libm's atan2, so a grid point met there again may differ in the last
-    bit of q2 or q3: a rounding-level difference, which the bounds' rounding allowance
+    bracket ends) keeps libm's functions, so a grid point met there again may differ in the
+    last bits: a rounding-level difference, which the bounds' rounding allowance
     (:func:`_arc_bound`) covers as it covers libm's rounding.
     """
     G = m_grid.shape[0]
@@ -833,8 +890,19 @@ def _grid_values(obj, pieces, npieces, m_grid, q0, limits, links, grid):
     for p in range(npieces):
         pc = pieces[p]
         g = grid[p]
+        # the piece's fields as scalars (as e is computed in _curve_factors)
+        length = pc[_LENGTH]
+        sigma = pc[_SIGMA]
+        estart = pc[_ESTART]
+        cuf = pc[_CUF]
+        suf = pc[_SUF]
+        K = pc[_K]
+        wf = pc[_WF]
+        R = pc[_R]
+        q1f = pc[_Q1F]
         for j in range(G):
-            q1, C3, S3, a, b, c, d = _curve_factors(pc, m_grid[j], links)
+            e = length * m_grid[j] * sigma + estart
+            q1, C3, S3, a, b, c, d = _factors_at(e, cuf, suf, K, wf, R, q1f, l1, l2, l3, True)
             g[_G_Q1, j] = q1
             g[_G_C3, j] = C3
             g[_G_S3, j] = S3
