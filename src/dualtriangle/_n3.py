@@ -39,6 +39,10 @@ q2 and q3 are atan2 values (eq. 7); the sines and cosines of q2, q3 and q2 + q3 
 candidate functions and the tangent need are taken from the same complex product instead of
 sin / cos calls (``exp(i q2) = P / |P|``, ``exp(i q3) = C3 + i S3``, angle addition:
 :func:`_point_trig`, :func:`_curve_point_trig`), within a few ulps of libm's at those q.
+On the grid the sine and cosine of e/2 and the three atan2 are inlined polynomials (fdlibm's:
+:func:`_sincos`, :func:`_atan2`, within 1 ulp of libm's) without calls or branches, so that its
+loops run on vectors (:func:`_grid_values`); the refinement keeps libm's functions. The two
+agree to the rounding level, which the bounds' rounding allowance covers.
 
 Everything a tolerance is, is named once below.
 """
