@@ -127,6 +127,14 @@ MAX_STEP = 0.5
 #: Armijo constant of the line search; halvings at most.
 ARMIJO = 1e-4
 MAX_HALVINGS = 40
+#: Projection of a rejected second-order correction onto p = T (:func:`_project`), per
+#: objective (min-norm only), from the second stage on (eps < EPS_START: the first stage,
+#: far from T, is where a start's path picks its basin, and longer steps there were measured
+#: to end in other local optima), at most PROJECT_ITER Newton steps on p(q) = T, stopped when
+#: one does not shrink |p - T| to PROJECT_RATE of its value.
+PROJECT = (True, False, False)
+PROJECT_ITER = 3
+PROJECT_RATE = 0.5
 #: Inertia correction: first tau, growth factor, largest tau tried.
 TAU_FIRST, TAU_GROWTH, TAU_MAX = 1e-6, 10.0, 1e12
 #: Exact finish: Newton iterations per active set, active-set corrections at most.
@@ -699,6 +707,25 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
                     if phi2 <= phi0 + ARMIJO * alpha * slope:
                         accepted = True
                         break
+                    if PROJECT[obj] and eps < EPS_START:
+                        accepted, pxa, pya, f_trial = _project(
+                            l,
+                            b0,
+                            qmax,
+                            q0,
+                            T,
+                            eps,
+                            qt,
+                            sx,
+                            sy,
+                            pxa,
+                            pya,
+                            f_trial,
+                            nu,
+                            phi0 + ARMIJO * alpha * slope,
+                        )
+                        if accepted:
+                            break
             alpha *= 0.5
         if not accepted:
             break
@@ -717,6 +744,51 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         f_known = True
         gt, beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
     return t, mu1, mu2, eps, it, False
+
+
+@kernel
+def _project(l, b0, qmax, q0, T, eps, qt, sx, sy, px, py, f_trial, nu, phi_max):
+    """Min-norm line search: the rejected second-order correction qt (end-point (px, py),
+    tails sx, sy, F_eps = f_trial) moved onto p = T by up to PROJECT_ITER Newton steps
+    ``qt <- qt + J^T (J J^T)^-1 (T - p(qt))`` with the Jacobian J at qt (eq. 16 at the trial
+    point; the second-order correction uses the one at q), until the merit ``F_eps + nu
+    |p - T|`` is at most phi_max. Why: on a long chain the curvature of p carries a Newton
+    step of 0.05-0.1 rad per joint off p = T by several b, more than one correction with the
+    Jacobian at q takes back, and without this the line search halves the step (measured:
+    n = 100, alpha = 1/4 on every step of a stage, linear convergence). Tried only while F_eps
+    (without the penalty) is acceptable, and stopped when a step does not shrink |p - T| to
+    PROJECT_RATE of its value. Updates qt, sx, sy in place; returns (accepted, px, py,
+    F_eps) of the last point."""
+    n = qt.shape[0]
+    for _j in range(PROJECT_ITER):
+        if not f_trial <= phi_max:
+            return False, px, py, f_trial
+        c1 = px - T[0]
+        c2 = py - T[1]
+        cn = math.hypot(c1, c2)
+        # J J^T with the Jacobian columns (-sy_i, sx_i) (eq. 9 at qt)
+        a11 = 0.0
+        a12 = 0.0
+        a22 = 0.0
+        for i in range(n):
+            a11 += sy[i] * sy[i]
+            a12 -= sy[i] * sx[i]
+            a22 += sx[i] * sx[i]
+        det = a11 * a22 - a12 * a12
+        if not det > 0.0:
+            return False, px, py, f_trial
+        w1 = (a12 * c2 - a22 * c1) / det
+        w2 = (a12 * c1 - a11 * c2) / det
+        for i in range(n):
+            qt[i] += -sy[i] * w1 + sx[i] * w2
+        px, py = _chain(l, b0, qt, sx, sy)
+        cn_new = math.hypot(px - T[0], py - T[1])
+        f_trial = _barrier_value(MIN_NORM, qt, 0.0, q0, qmax, eps)
+        if f_trial + nu * cn_new <= phi_max:
+            return True, px, py, f_trial
+        if not cn_new <= PROJECT_RATE * cn:
+            return False, px, py, f_trial
+    return False, px, py, f_trial
 
 
 # --------------------------------------------------------------------------------------
