@@ -122,6 +122,12 @@ FRACTION_TO_BOUNDARY = 0.99
 #: Constraint violation (b) above which the barrier phase takes Gauss-Newton steps (no
 #: curvature term: the multiplier estimate is poor there).
 CURVATURE_FROM = 0.1
+#: Per objective (min-norm only): from the second stage on (eps < EPS_START) the curvature
+#: term is used at any violation. Why: on a long chain the curvature term is as large as W
+#: (|mu| ~ 0.01-0.03, tails up to 199 b at n = 100), and Gauss-Newton steps there wander
+#: (|p - T| between 0.4 and 10 b for whole stages, measured), while the multiplier estimate
+#: of a converged first stage is good enough.
+CURVATURE_AFTER_FIRST = (True, False, False)
 #: Longest step of the barrier phase (rad, max norm): the Newton step is scaled down to it.
 MAX_STEP = 0.5
 #: Armijo constant of the line search; halvings at most.
@@ -137,6 +143,12 @@ PROJECT_ITER = 3
 PROJECT_RATE = 0.5
 #: Inertia correction: first tau, growth factor, largest tau tried.
 TAU_FIRST, TAU_GROWTH, TAU_MAX = 1e-6, 10.0, 1e12
+#: Per objective (min-norm only): after a step that needed one, the inertia correction starts
+#: from the last tau divided by TAU_WARM_DIV (not below TAU_FIRST) instead of TAU_FIRST, as
+#: in IPOPT (Wachter and Biegler 2006, Sec. 3.1): the curvature term of the second stage on
+#: needs about the same tau from one step to the next, and each try is a factorisation.
+TAU_WARM = (True, False, False)
+TAU_WARM_DIV = 3.0
 #: Exact finish: Newton iterations per active set, active-set corrections at most.
 FINISH_ITER = 30
 FINISH_ROUNDS = 8
@@ -600,6 +612,7 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
     mu2 = (j11 * v2 - j12 * v1) / det if det > 0.0 else 0.0
     it = 0
     stage_it = 0
+    tau_last = 0.0  # the last inertia correction used (TAU_WARM)
     # F_eps at the current (q, t, eps) when known: the accepted trial point's value is reused
     # (the same function of the same arguments, so the same bits as evaluating it again)
     f_cur = 0.0
@@ -641,6 +654,8 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         # Hessian of the Lagrangian: W + G, G from g_j = mu . tail_j; far from the
         # constraint the multiplier estimate means little, and Gauss-Newton (G = 0) steps
         gn_only = math.hypot(c1, c2) > CURVATURE_FROM
+        if CURVATURE_AFTER_FIRST[obj] and eps < EPS_START:
+            gn_only = False
         for i in range(n):
             gj = mu1 * tx[i] + mu2 * ty[i]
             gn = mu1 * tx[i + 1] + mu2 * ty[i + 1] if i + 1 < n else 0.0
@@ -662,11 +677,15 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
             if ok and neg == 0:
                 break
             tau = TAU_FIRST if tau == 0.0 else tau * TAU_GROWTH
+            if TAU_WARM[obj] and tau == TAU_FIRST and tau_last > 0.0:
+                tau = max(TAU_FIRST, tau_last / TAU_WARM_DIV)
             if tau > TAU_MAX:
                 ok = False
                 break
         if not ok:
             break
+        if tau > 0.0:
+            tau_last = tau
         dt = delta[n] if has_t else 0.0
         nu = 2.0 * math.hypot(m1, m2) + 1e-3
         cnorm = math.hypot(c1, c2)
