@@ -448,3 +448,41 @@ def test_starts_abandoned_as_ties_never_change_the_answer():
                     ref = reference(arm, T[i], q0, name)
                     assert fast.objective_value[i] <= ref + 1e-9 * (1 + ref)
     assert abandoned >= 50
+
+
+def test_min_norm_projection_lands_on_the_target():
+    # the min-norm line search's projection (_chain_ik._project): from points moved off
+    # p = T (n = 30 and 100, random bends of 0.01-0.03 rad per joint, 0.1-15 b from T), up
+    # to PROJECT_ITER Newton steps with the Jacobian at the trial point, accepted only where
+    # the merit F_eps + nu |p - T| with nu = 1e4 is at most F_eps + 1: the end-point, by the
+    # independent forward kinematics, within 1e-4 b of T (up to five orders of magnitude
+    # closer in at most three steps: Newton's quadratic rate), and the point inside the bounds
+    from dualtriangle import _chain_ik as ck
+    from dualtriangle import presets
+
+    rng = np.random.default_rng(11)
+    gaps = []
+    for n in (30, 100):
+        arm = presets.paper_arm(n)
+        l, b0, qmax, _lim = rd._chain_arrays(arm)
+        q0 = q0_for(n)
+        for _ in range(10):
+            q = rng.uniform(-0.5, 0.5, n) * qmax
+            T = kin.endpoint(arm, q) / arm.length_scale
+            qt = q + rng.uniform(-1.0, 1.0, n) * rng.uniform(0.01, 0.03)
+            sx = np.empty(n)
+            sy = np.empty(n)
+            px, py = ck._chain(l, b0, qt, sx, sy)
+            gaps.append(np.hypot(px - T[0], py - T[1]))
+            eps = 1e-4
+            f = ck._barrier_value(ck.MIN_NORM, qt, 0.0, q0, qmax, eps)
+            ok, px, py, f = ck._project(
+                l, b0, qmax, q0, T, eps, qt, sx, sy, px, py, f, 1e4, f + 1.0
+            )
+            assert ok
+            p = kin.endpoint(arm, qt) / arm.length_scale
+            assert np.hypot(*(p - T)) <= 1e-4
+            np.testing.assert_allclose([px, py], p, rtol=0, atol=1e-12)
+            assert np.all(np.abs(qt) < qmax)
+            assert f == ck._barrier_value(ck.MIN_NORM, qt, 0.0, q0, qmax, eps)
+    assert min(gaps) > 0.1 and max(gaps) > 3.0
