@@ -501,6 +501,46 @@ def _kkt(m, has_t, beta, r1, r2, work, refine, minimum_only):
     return True, mu1, mu2, negh + npos - 2
 
 
+#: Per objective (min-norm only): the Gauss-Newton steps of the barrier phase (C = 0, H = W
+#: diagonal and positive) are solved by :func:`_kkt_diagonal` instead of the tridiagonal
+#: route of :func:`_kkt` (the same step in exact arithmetic; measured 5 % of the n = 100
+#: solve).
+GN_DIAGONAL = (True, False, False)
+
+
+@kernel
+def _kkt_diagonal(m, r1, r2, work):
+    """:func:`_kkt` (no refinement) for a diagonal positive ``H = W`` (row KKT_W of ``work``,
+    length m; no border): ``S = A W^-1 A^T`` (eq. 15), ``mu = S^-1 (r + A W^-1 grad)``, the
+    step ``W^-1 (A^T mu - grad)`` into row KKT_DELTA. Returns (ok, mu1, mu2, neg) with neg =
+    0 (H positive definite); ok False when S is singular."""
+    s11 = 0.0
+    s12 = 0.0
+    s22 = 0.0
+    b1 = r1
+    b2 = r2
+    for k in range(m):
+        w = work[KKT_W, k]
+        a1 = work[KKT_A1, k]
+        a2 = work[KKT_A2, k]
+        s11 += a1 * a1 / w
+        s12 += a1 * a2 / w
+        s22 += a2 * a2 / w
+        gw = work[KKT_GRAD, k] / w
+        b1 += a1 * gw
+        b2 += a2 * gw
+    det = s11 * s22 - s12 * s12
+    if not det > 0.0:
+        return False, 0.0, 0.0, 0
+    mu1 = (s22 * b1 - s12 * b2) / det
+    mu2 = (s11 * b2 - s12 * b1) / det
+    for k in range(m):
+        work[KKT_DELTA, k] = (
+            mu1 * work[KKT_A1, k] + mu2 * work[KKT_A2, k] - work[KKT_GRAD, k]
+        ) / work[KKT_W, k]
+    return True, mu1, mu2, 0
+
+
 # --------------------------------------------------------------------------------------
 # barrier phase
 
@@ -673,7 +713,10 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         while True:
             for i in range(n):
                 Wt[i] = W[i] + tau
-            ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
+            if GN_DIAGONAL[obj] and gn_only:
+                ok, m1, m2, neg = _kkt_diagonal(n, -c1, -c2, work)
+            else:
+                ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
             if ok and neg == 0:
                 break
             tau = TAU_FIRST if tau == 0.0 else tau * TAU_GROWTH
