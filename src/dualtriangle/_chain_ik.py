@@ -122,13 +122,33 @@ FRACTION_TO_BOUNDARY = 0.99
 #: Constraint violation (b) above which the barrier phase takes Gauss-Newton steps (no
 #: curvature term: the multiplier estimate is poor there).
 CURVATURE_FROM = 0.1
+#: Per objective (min-norm only): from the second stage on (eps < EPS_START) the curvature
+#: term is used at any violation. Why: on a long chain the curvature term is as large as W
+#: (|mu| ~ 0.01-0.03, tails up to 199 b at n = 100), and Gauss-Newton steps there wander
+#: (|p - T| between 0.4 and 10 b for whole stages, measured), while the multiplier estimate
+#: of a converged first stage is good enough.
+CURVATURE_AFTER_FIRST = (True, False, False)
 #: Longest step of the barrier phase (rad, max norm): the Newton step is scaled down to it.
 MAX_STEP = 0.5
 #: Armijo constant of the line search; halvings at most.
 ARMIJO = 1e-4
 MAX_HALVINGS = 40
+#: Projection of a rejected second-order correction onto p = T (:func:`_project`), per
+#: objective (min-norm only), from the second stage on (eps < EPS_START: the first stage,
+#: far from T, is where a start's path picks its basin, and longer steps there were measured
+#: to end in other local optima), at most PROJECT_ITER Newton steps on p(q) = T, stopped when
+#: one does not shrink |p - T| to PROJECT_RATE of its value.
+PROJECT = (True, False, False)
+PROJECT_ITER = 3
+PROJECT_RATE = 0.5
 #: Inertia correction: first tau, growth factor, largest tau tried.
 TAU_FIRST, TAU_GROWTH, TAU_MAX = 1e-6, 10.0, 1e12
+#: Per objective (min-norm only): after a step that needed one, the inertia correction starts
+#: from the last tau divided by TAU_WARM_DIV (not below TAU_FIRST) instead of TAU_FIRST, as
+#: in IPOPT (Wachter and Biegler 2006, Sec. 3.1): the curvature term of the second stage on
+#: needs about the same tau from one step to the next, and each try is a factorisation.
+TAU_WARM = (True, False, False)
+TAU_WARM_DIV = 3.0
 #: Exact finish: Newton iterations per active set, active-set corrections at most.
 FINISH_ITER = 30
 FINISH_ROUNDS = 8
@@ -481,6 +501,46 @@ def _kkt(m, has_t, beta, r1, r2, work, refine, minimum_only):
     return True, mu1, mu2, negh + npos - 2
 
 
+#: Per objective (min-norm only): the Gauss-Newton steps of the barrier phase (C = 0, H = W
+#: diagonal and positive) are solved by :func:`_kkt_diagonal` instead of the tridiagonal
+#: route of :func:`_kkt` (the same step in exact arithmetic; measured 5 % of the n = 100
+#: solve).
+GN_DIAGONAL = (True, False, False)
+
+
+@kernel
+def _kkt_diagonal(m, r1, r2, work):
+    """:func:`_kkt` (no refinement) for a diagonal positive ``H = W`` (row KKT_W of ``work``,
+    length m; no border): ``S = A W^-1 A^T`` (eq. 15), ``mu = S^-1 (r + A W^-1 grad)``, the
+    step ``W^-1 (A^T mu - grad)`` into row KKT_DELTA. Returns (ok, mu1, mu2, neg) with neg =
+    0 (H positive definite); ok False when S is singular."""
+    s11 = 0.0
+    s12 = 0.0
+    s22 = 0.0
+    b1 = r1
+    b2 = r2
+    for k in range(m):
+        w = work[KKT_W, k]
+        a1 = work[KKT_A1, k]
+        a2 = work[KKT_A2, k]
+        s11 += a1 * a1 / w
+        s12 += a1 * a2 / w
+        s22 += a2 * a2 / w
+        gw = work[KKT_GRAD, k] / w
+        b1 += a1 * gw
+        b2 += a2 * gw
+    det = s11 * s22 - s12 * s12
+    if not det > 0.0:
+        return False, 0.0, 0.0, 0
+    mu1 = (s22 * b1 - s12 * b2) / det
+    mu2 = (s11 * b2 - s12 * b1) / det
+    for k in range(m):
+        work[KKT_DELTA, k] = (
+            mu1 * work[KKT_A1, k] + mu2 * work[KKT_A2, k] - work[KKT_GRAD, k]
+        ) / work[KKT_W, k]
+    return True, mu1, mu2, 0
+
+
 # --------------------------------------------------------------------------------------
 # barrier phase
 
@@ -592,6 +652,7 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
     mu2 = (j11 * v2 - j12 * v1) / det if det > 0.0 else 0.0
     it = 0
     stage_it = 0
+    tau_last = 0.0  # the last inertia correction used (TAU_WARM)
     # F_eps at the current (q, t, eps) when known: the accepted trial point's value is reused
     # (the same function of the same arguments, so the same bits as evaluating it again)
     f_cur = 0.0
@@ -633,6 +694,8 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         # Hessian of the Lagrangian: W + G, G from g_j = mu . tail_j; far from the
         # constraint the multiplier estimate means little, and Gauss-Newton (G = 0) steps
         gn_only = math.hypot(c1, c2) > CURVATURE_FROM
+        if CURVATURE_AFTER_FIRST[obj] and eps < EPS_START:
+            gn_only = False
         for i in range(n):
             gj = mu1 * tx[i] + mu2 * ty[i]
             gn = mu1 * tx[i + 1] + mu2 * ty[i + 1] if i + 1 < n else 0.0
@@ -650,15 +713,22 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         while True:
             for i in range(n):
                 Wt[i] = W[i] + tau
-            ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
+            if GN_DIAGONAL[obj] and gn_only:
+                ok, m1, m2, neg = _kkt_diagonal(n, -c1, -c2, work)
+            else:
+                ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
             if ok and neg == 0:
                 break
             tau = TAU_FIRST if tau == 0.0 else tau * TAU_GROWTH
+            if TAU_WARM[obj] and tau == TAU_FIRST and tau_last > 0.0:
+                tau = max(TAU_FIRST, tau_last / TAU_WARM_DIV)
             if tau > TAU_MAX:
                 ok = False
                 break
         if not ok:
             break
+        if tau > 0.0:
+            tau_last = tau
         dt = delta[n] if has_t else 0.0
         nu = 2.0 * math.hypot(m1, m2) + 1e-3
         cnorm = math.hypot(c1, c2)
@@ -699,6 +769,25 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
                     if phi2 <= phi0 + ARMIJO * alpha * slope:
                         accepted = True
                         break
+                    if PROJECT[obj] and eps < EPS_START:
+                        accepted, pxa, pya, f_trial = _project(
+                            l,
+                            b0,
+                            qmax,
+                            q0,
+                            T,
+                            eps,
+                            qt,
+                            sx,
+                            sy,
+                            pxa,
+                            pya,
+                            f_trial,
+                            nu,
+                            phi0 + ARMIJO * alpha * slope,
+                        )
+                        if accepted:
+                            break
             alpha *= 0.5
         if not accepted:
             break
@@ -717,6 +806,51 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         f_known = True
         gt, beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
     return t, mu1, mu2, eps, it, False
+
+
+@kernel
+def _project(l, b0, qmax, q0, T, eps, qt, sx, sy, px, py, f_trial, nu, phi_max):
+    """Min-norm line search: the rejected second-order correction qt (end-point (px, py),
+    tails sx, sy, F_eps = f_trial) moved onto p = T by up to PROJECT_ITER Newton steps
+    ``qt <- qt + J^T (J J^T)^-1 (T - p(qt))`` with the Jacobian J at qt (eq. 16 at the trial
+    point; the second-order correction uses the one at q), until the merit ``F_eps + nu
+    |p - T|`` is at most phi_max. Why: on a long chain the curvature of p carries a Newton
+    step of 0.05-0.1 rad per joint off p = T by several b, more than one correction with the
+    Jacobian at q takes back, and without this the line search halves the step (measured:
+    n = 100, alpha = 1/4 on every step of a stage, linear convergence). Tried only while F_eps
+    (without the penalty) is acceptable, and stopped when a step does not shrink |p - T| to
+    PROJECT_RATE of its value. Updates qt, sx, sy in place; returns (accepted, px, py,
+    F_eps) of the last point."""
+    n = qt.shape[0]
+    for _j in range(PROJECT_ITER):
+        if not f_trial <= phi_max:
+            return False, px, py, f_trial
+        c1 = px - T[0]
+        c2 = py - T[1]
+        cn = math.hypot(c1, c2)
+        # J J^T with the Jacobian columns (-sy_i, sx_i) (eq. 9 at qt)
+        a11 = 0.0
+        a12 = 0.0
+        a22 = 0.0
+        for i in range(n):
+            a11 += sy[i] * sy[i]
+            a12 -= sy[i] * sx[i]
+            a22 += sx[i] * sx[i]
+        det = a11 * a22 - a12 * a12
+        if not det > 0.0:
+            return False, px, py, f_trial
+        w1 = (a12 * c2 - a22 * c1) / det
+        w2 = (a12 * c1 - a11 * c2) / det
+        for i in range(n):
+            qt[i] += -sy[i] * w1 + sx[i] * w2
+        px, py = _chain(l, b0, qt, sx, sy)
+        cn_new = math.hypot(px - T[0], py - T[1])
+        f_trial = _barrier_value(MIN_NORM, qt, 0.0, q0, qmax, eps)
+        if f_trial + nu * cn_new <= phi_max:
+            return True, px, py, f_trial
+        if not cn_new <= PROJECT_RATE * cn:
+            return False, px, py, f_trial
+    return False, px, py, f_trial
 
 
 # --------------------------------------------------------------------------------------
