@@ -114,6 +114,23 @@ PRUNE_SAFETY = 3.0
 #: factor of 2.8 from the closest better start measured.
 TIE_EPS = 3e-3
 TIE_DIST = 0.05
+#: sum-abs: the path stops at the end of stage HANDOVER_STAGE (the number of reductions of
+#: eps; per objective, 0: never) if that stage converged, and the exact finish starts from
+#: there. Its identification is relative to eps: on the central path of psi a joint that
+#: does not move at the optimum keeps ``d / z = m_i`` with ``|m_i| < 1``, so ``|d| = 2 eps
+#: m_i / (1 - m_i^2)``; one with ``|d| < HANDOVER_KINK eps`` (``|d / z| < 0.99``, ID_TOL's
+#: ratio at EPS_END) starts the finish at q0, one with ``qmax - |q| < HANDOVER_BOUND eps``
+#: (bound multiplier > 1 / HANDOVER_BOUND) on its bound. The finish's point is kept only when
+#: it is certified, admissible, within HANDOVER_DIST (rad, max norm) of the path's point and
+#: no joint put at q0 was released; otherwise the path runs on from that stage, exactly as
+#: without the stop. Measured (NOTES-chainsa.md): where kept, the same local optimum as the
+#: rest of the path reaches; releasing a joint put at q0 is what led the finish to a
+#: neighbouring optimum.
+HANDOVER_STAGE = (0, 3, 0)
+HANDOVER_KINK = (100.0, 100.0)
+HANDOVER_BOUND = (300.0, 300.0)
+HANDOVER_DIST = 0.1
+HANDOVER_ITER = 8
 #: Log terms per joint of F_eps per objective (min-norm: the two bounds; sum-abs: the bounds
 #: and the two of ``|d| <= z``; max-abs: the bounds and the two of ``|d| <= t``).
 BARRIER_TERMS = (2, 4, 4)
@@ -546,13 +563,34 @@ def _near(q, q_best, dist):
 
 
 @kernel
-def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best):
+def _barrier_path(
+    obj,
+    l,
+    b0,
+    qmax,
+    q0,
+    T,
+    q,
+    t,
+    eps_start,
+    eps_end,
+    incumbent,
+    q_best,
+    stop_eps,
+    mu1_in,
+    mu2_in,
+    it_in,
+):
     """Interior-point path from q (strictly inside), eps from eps_start to eps_end. Updates q
     in place; returns (t, mu1, mu2, eps, iterations, pruned): pruned when a converged stage
     with eps <= PRUNE_EPS gave a lower estimate (:func:`_lower_estimate`) above
     ``incumbent`` (the best objective found by earlier starts; inf: never), or when one
     with eps <= TIE_EPS ended within TIE_DIST of ``q_best`` (the incumbent's point, length
-    n; length 0: never), at which point the path stops."""
+    n; length 0: never), at which point the path stops. It also stops at the end of a
+    converged stage with eps_end < eps <= stop_eps (0.0: never; :func:`_start_handover`).
+    With it_in >= 0 the path continues one stopped there: its multipliers mu1_in, mu2_in
+    and iteration count it_in instead of the least-squares multipliers and 0 (it_in < 0),
+    and then the same operations as the path that had not stopped."""
     n = q.shape[0]
     tx = np.empty(n)
     ty = np.empty(n)
@@ -591,6 +629,10 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
     mu1 = (j22 * v1 - j12 * v2) / det if det > 0.0 else 0.0
     mu2 = (j11 * v2 - j12 * v1) / det if det > 0.0 else 0.0
     it = 0
+    if it_in >= 0:
+        mu1 = mu1_in
+        mu2 = mu2_in
+        it = it_in
     stage_it = 0
     # F_eps at the current (q, t, eps) when known: the accepted trial point's value is reused
     # (the same function of the same arguments, so the same bits as evaluating it again)
@@ -622,6 +664,8 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
             ):
                 return t, mu1, mu2, eps, it, True
             if eps <= eps_end:
+                break
+            if converged and eps <= stop_eps:
                 break
             eps = max(eps_end, min(EPS_SHRINK * eps, eps**1.5))
             stage_it = 0
@@ -717,6 +761,14 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         f_known = True
         gt, beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
     return t, mu1, mu2, eps, it, False
+
+
+@kernel
+def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best):
+    """:func:`_barrier_path` from a start to eps_end, without a stop."""
+    return _barrier_path(
+        obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best, 0.0, 0.0, 0.0, -1
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -1028,6 +1080,9 @@ def _run_start_near(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent, q_
         q[i] = min(max(start[i], -START_FRACTION * qmax[i]), START_FRACTION * qmax[i])
         t = max(t, abs(q[i] - q0[i]))
     t = 1.05 * t + 1e-2  # max-abs: strictly above every |d_i|
+    if HANDOVER_STAGE[obj] > 0:
+        # sum-abs: the finish from an earlier stage of the same path
+        return _start_handover(obj, l, b0, qmax, lim, q0, T, tol_c, q, t, incumbent, q_best)
     # the finish certifies its point, so it is tried even where the path stopped early
     # (rounding can stall the merit function near EPS_END)
     t, mu1, mu2, _eps, it, pruned = _barrier_phase(
@@ -1038,6 +1093,113 @@ def _run_start_near(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent, q_
     ok, it2 = _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, False, FINISH_ITER)
     ok = ok and _admissible(l, b0, lim, T, q, tol_c)
     return ok, objective(obj, q, q0), it + it2
+
+
+@kernel
+def _stage_eps(obj, k):
+    """The barrier parameter of stage k of the path (k = 0: EPS_START), by the recurrence of
+    :func:`_barrier_phase` (the same operations, so the same bits)."""
+    eps = EPS_START
+    for _k in range(k):
+        eps = max(EPS_END[obj], min(EPS_SHRINK * eps, eps**1.5))
+    return eps
+
+
+@kernel
+def _start_handover(obj, l, b0, qmax, lim, q0, T, tol_c, q, t, incumbent, q_best):
+    """:func:`_run_start_near` with the handover of HANDOVER_STAGE (q: the clipped start, t:
+    max-abs's start): the path stops at the end of every converged stage from that one on,
+    and the exact finish is tried from there; where its point is not kept (see
+    HANDOVER_STAGE), the path runs on from that stage as without the stop."""
+    n = q.shape[0]
+    stop = _stage_eps(obj, HANDOVER_STAGE[obj])
+    eps_start = EPS_START
+    mu1 = 0.0
+    mu2 = 0.0
+    it = -1
+    it2 = 0
+    qf = np.empty(n)
+    at_q0 = np.empty(n, np.bool_)
+    while True:
+        t, mu1, mu2, eps, it, pruned = _barrier_path(
+            obj,
+            l,
+            b0,
+            qmax,
+            q0,
+            T,
+            q,
+            t,
+            eps_start,
+            EPS_END[obj],
+            incumbent,
+            q_best,
+            stop,
+            mu1,
+            mu2,
+            it,
+        )
+        if pruned:
+            return False, objective(obj, q, q0), it + it2
+        # stopped at a stage's end when converged there (a path that ends otherwise ends
+        # unconverged, or at EPS_END)
+        if not (
+            EPS_END[obj] < eps <= stop
+            and it < MAX_BARRIER_ITER
+            and _stage_converged(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, eps)
+        ):
+            break
+        # the finish's identification relative to eps (see HANDOVER_KINK): the identified
+        # joints are put on their piece, which the finish then recognises
+        first = eps == stop
+        kink = HANDOVER_KINK[0] if first else HANDOVER_KINK[1]
+        bound = HANDOVER_BOUND[0] if first else HANDOVER_BOUND[1]
+        for i in range(n):
+            qf[i] = q[i]
+            at_q0[i] = False
+            if abs(qf[i] - q0[i]) < kink * eps:
+                qf[i] = q0[i]
+                at_q0[i] = True
+            elif qmax[i] - abs(qf[i]) < bound * eps:
+                qf[i] = qmax[i] if qf[i] > 0.0 else -qmax[i]
+        ok, nit = _finish(obj, l, b0, qmax, q0, T, qf, t, mu1, mu2, tol_c, False, HANDOVER_ITER)
+        it2 += nit
+        ok = ok and _admissible(l, b0, lim, T, qf, tol_c) and _near(qf, q, HANDOVER_DIST)
+        for i in range(n):
+            if at_q0[i] and qf[i] != q0[i]:
+                # a joint put at q0 that the finish released (its multiplier said it moves):
+                # the finish then walked from a wrong piece, which can end at a neighbouring
+                # optimum (measured): not kept
+                ok = False
+        if ok:
+            q[:] = qf
+            return True, objective(obj, q, q0), it + it2
+        # the rest of the path, from the stage's end (the same eps as without the stop)
+        eps_start = max(EPS_END[obj], min(EPS_SHRINK * eps, eps**1.5))
+        stop = eps_start
+    ok, it3 = _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, False, FINISH_ITER)
+    ok = ok and _admissible(l, b0, lim, T, q, tol_c)
+    return ok, objective(obj, q, q0), it + it2 + it3
+
+
+@kernel
+def _stage_converged(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, eps):
+    """The barrier path's stage test at (q, t, mu, eps): KKT residual <= STAGE_KAPPA eps
+    (the same operations as :func:`_barrier_path`'s, so the same answer)."""
+    n = q.shape[0]
+    tx = np.empty(n)
+    ty = np.empty(n)
+    g = np.empty(n)
+    W = np.empty(n)
+    bt = np.empty(n)
+    px, py = _chain(l, b0, q, tx, ty)
+    gt, _beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
+    res = max(abs(px - T[0]), abs(py - T[1]))
+    for i in range(n):
+        res = max(res, abs(g[i] - (-mu1 * ty[i] + mu2 * tx[i])))
+    if obj == MAX_ABS:
+        res = max(res, abs(gt))
+    return res <= STAGE_KAPPA * eps
 
 
 # --------------------------------------------------------------------------------------
