@@ -205,6 +205,8 @@ def objective(obj, q, q0):
 @kernel
 def _barrier_value(obj, q, t, q0, qmax, eps):
     """``F_eps``: the smoothed objective plus the bound barrier; inf outside the domain."""
+    if obj == SUM_ABS:
+        return _sum_abs_value(q, q0, qmax, eps)
     s = 0.0
     for i in range(q.shape[0]):
         hi = qmax[i] - q[i]
@@ -215,10 +217,7 @@ def _barrier_value(obj, q, t, q0, qmax, eps):
         d = q[i] - q0[i]
         if obj == MIN_NORM:
             s += d * d
-        elif obj == SUM_ABS:
-            z = eps + math.sqrt(eps * eps + d * d)
-            s += z - eps * math.log(2.0 * eps * z)  # z^2 - d^2 = 2 eps z
-        else:
+        else:  # max-abs (sum-abs: _sum_abs_value)
             a = t - abs(d)
             if a <= 0.0:
                 return np.inf
@@ -226,6 +225,39 @@ def _barrier_value(obj, q, t, q0, qmax, eps):
     if obj == MAX_ABS:
         s += t
     return s
+
+
+#: :func:`_sum_abs_value` keeps its running product within these bounds by exact powers of 2.
+_PROD_BIG = 2.0**400
+_PROD_SMALL = 2.0**-400
+
+
+@kernel
+def _sum_abs_value(q, q0, qmax, eps):
+    """:func:`_barrier_value` of sum-abs: ``sum_i z_i - eps log prod_i (qmax_i - q_i)
+    (qmax_i + q_i) 2 eps z_i`` (``z^2 - d^2 = 2 eps z``), the logs of all joints taken as
+    one log of their product (one log per evaluation instead of 2 n: the line search's
+    cost), the product rescaled by exact powers of 2 so that it neither overflows nor
+    underflows."""
+    s = 0.0
+    prod = 1.0
+    e2 = 0.0  # log2 of the scale taken out of prod
+    for i in range(q.shape[0]):
+        hi = qmax[i] - q[i]
+        lo = qmax[i] + q[i]
+        if hi <= 0.0 or lo <= 0.0:
+            return np.inf
+        d = q[i] - q0[i]
+        z = eps + math.sqrt(eps * eps + d * d)
+        s += z
+        prod *= hi * lo * (2.0 * eps * z)
+        if prod > _PROD_BIG:
+            prod *= _PROD_SMALL
+            e2 += 400.0
+        elif prod < _PROD_SMALL:
+            prod *= _PROD_BIG
+            e2 -= 400.0
+    return s - eps * (math.log(prod) + e2 * math.log(2.0))
 
 
 @kernel
