@@ -57,7 +57,7 @@ import math
 
 import numpy as np
 
-from ._jit import kernel, parallel_kernel, prange
+from ._jit import inlined_kernel, kernel, parallel_kernel, prange
 
 MIN_NORM, SUM_ABS, MAX_ABS = 0, 1, 2
 #: objective name -> kernel code
@@ -795,9 +795,10 @@ def _barrier_path(
     return t, mu1, mu2, eps, it, False
 
 
-@kernel
+@inlined_kernel
 def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best):
-    """:func:`_barrier_path` from a start to eps_end, without a stop."""
+    """:func:`_barrier_path` from a start to eps_end, without a stop (inlined: no second
+    call with its reference counts)."""
     return _barrier_path(
         obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best, 0.0, 0.0, 0.0, -1
     )
