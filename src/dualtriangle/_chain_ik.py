@@ -232,13 +232,14 @@ _PROD_BIG = 2.0**400
 _PROD_SMALL = 2.0**-400
 
 
-@kernel
+@inlined_kernel
 def _sum_abs_value(q, q0, qmax, eps):
     """:func:`_barrier_value` of sum-abs: ``sum_i z_i - eps log prod_i (qmax_i - q_i)
     (qmax_i + q_i) 2 eps z_i`` (``z^2 - d^2 = 2 eps z``), the logs of all joints taken as
     one log of their product (one log per evaluation instead of 2 n: the line search's
     cost), the product rescaled by exact powers of 2 so that it neither overflows nor
-    underflows."""
+    underflows. Inlined: a kernel call in one branch of _barrier_value would cost every
+    objective the reference counts of its arrays."""
     s = 0.0
     prod = 1.0
     e2 = 0.0  # log2 of the scale taken out of prod
