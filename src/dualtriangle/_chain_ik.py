@@ -32,7 +32,9 @@ converges quadratically; the sign conditions of every multiplier are then checke
 optimality: the KKT conditions of the nonsmooth problem) and a wrong guess is corrected one
 joint at a time; the reduced Hessian of the piece must be positive definite (second order,
 from the inertia of the last KKT solve). A start whose finish does not certify its point is
-discarded.
+discarded. For sum-abs the finish is first tried from an earlier converged stage (eps <= 1.5e-4,
+identification relative to eps; HANDOVER_STAGE), and the path runs on only where that finish
+is not kept.
 
 **Starts** (global over the starts only): q0, and the SCAN_STARTS best local minima (along
 each scan line) of configurations that solve ``p(q) = T`` exactly: one of the first n - 2
@@ -114,21 +116,23 @@ PRUNE_SAFETY = 3.0
 #: factor of 2.8 from the closest better start measured.
 TIE_EPS = 3e-3
 TIE_DIST = 0.05
-#: sum-abs: the path stops at the end of stage HANDOVER_STAGE (the number of reductions of
-#: eps; per objective, 0: never) if that stage converged, and the exact finish starts from
-#: there. Its identification is relative to eps: on the central path of psi a joint that
-#: does not move at the optimum keeps ``d / z = m_i`` with ``|m_i| < 1``, so ``|d| = 2 eps
-#: m_i / (1 - m_i^2)``; one with ``|d| < HANDOVER_KINK eps`` (``|d / z| < 0.99``, ID_TOL's
-#: ratio at EPS_END) starts the finish at q0, one with ``qmax - |q| < HANDOVER_BOUND eps``
-#: (bound multiplier > 1 / HANDOVER_BOUND) on its bound. The finish's point is kept only when
-#: it is certified, admissible, within HANDOVER_DIST (rad, max norm) of the path's point and
-#: no joint put at q0 was released; otherwise the path runs on from that stage, exactly as
-#: without the stop. Measured (NOTES-chainsa.md): where kept, the same local optimum as the
-#: rest of the path reaches; releasing a joint put at q0 is what led the finish to a
-#: neighbouring optimum.
+#: sum-abs: the path stops at the end of every converged stage from stage HANDOVER_STAGE on
+#: (the number of reductions of eps, 3: eps = 1.5e-4; per objective, 0: never; not at
+#: EPS_END, where the finish takes over anyway), and the exact finish starts from there
+#: (:func:`_start_handover`). Its identification is relative to eps: on the central path of
+#: psi a joint that does not move at the optimum keeps ``d / z = m_i`` with ``|m_i| < 1``,
+#: so ``|d| = 2 eps m_i / (1 - m_i^2)``; one with ``|d| < HANDOVER_KINK eps`` (``|d / z| <
+#: 0.99``, ID_TOL's ratio at EPS_END) starts the finish at q0, one with ``qmax - |q| <
+#: HANDOVER_BOUND eps`` (bound multiplier > 1 / HANDOVER_BOUND) on its bound. The finish (at
+#: most HANDOVER_ITER Newton iterations per active set) is kept only when it certifies an
+#: admissible point within HANDOVER_DIST (rad, max norm) of the path's point and releases no
+#: joint put at q0; otherwise the path runs on from that stage exactly as without the stop.
+#: Measured (NOTES-chainsa.md, 2,000 far targets per n = 4, 5, 6, 10, 30): where kept, the
+#: local optimum the rest of the path reaches; every finish that reached another one had
+#: released a joint put at q0 (the bend then moves to a neighbouring joint).
 HANDOVER_STAGE = (0, 3, 0)
-HANDOVER_KINK = (100.0, 100.0)
-HANDOVER_BOUND = (300.0, 300.0)
+HANDOVER_KINK = 100.0
+HANDOVER_BOUND = 300.0
 HANDOVER_DIST = 0.1
 HANDOVER_ITER = 8
 #: Log terms per joint of F_eps per objective (min-norm: the two bounds; sum-abs: the bounds
@@ -1132,7 +1136,7 @@ def _run_start_near(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent, q_
 @kernel
 def _stage_eps(obj, k):
     """The barrier parameter of stage k of the path (k = 0: EPS_START), by the recurrence of
-    :func:`_barrier_phase` (the same operations, so the same bits)."""
+    :func:`_barrier_path` (the same operations, so the same bits)."""
     eps = EPS_START
     for _k in range(k):
         eps = max(EPS_END[obj], min(EPS_SHRINK * eps, eps**1.5))
@@ -1175,26 +1179,24 @@ def _start_handover(obj, l, b0, qmax, lim, q0, T, tol_c, q, t, incumbent, q_best
         )
         if pruned:
             return False, objective(obj, q, q0), it + it2
-        # stopped at a stage's end when converged there (a path that ends otherwise ends
-        # unconverged, or at EPS_END)
+        # stopped at a stage's end when converged there: a path that ends otherwise (no
+        # descent step, MAX_BARRIER_ITER) ends unconverged or out of iterations, or at EPS_END,
+        # and then goes to the finish as without the stop
         if not (
             EPS_END[obj] < eps <= stop
             and it < MAX_BARRIER_ITER
             and _stage_converged(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, eps)
         ):
             break
-        # the finish's identification relative to eps (see HANDOVER_KINK): the identified
+        # the finish's identification relative to eps (see HANDOVER_STAGE): the identified
         # joints are put on their piece, which the finish then recognises
-        first = eps == stop
-        kink = HANDOVER_KINK[0] if first else HANDOVER_KINK[1]
-        bound = HANDOVER_BOUND[0] if first else HANDOVER_BOUND[1]
         for i in range(n):
             qf[i] = q[i]
             at_q0[i] = False
-            if abs(qf[i] - q0[i]) < kink * eps:
+            if abs(qf[i] - q0[i]) < HANDOVER_KINK * eps:
                 qf[i] = q0[i]
                 at_q0[i] = True
-            elif qmax[i] - abs(qf[i]) < bound * eps:
+            elif qmax[i] - abs(qf[i]) < HANDOVER_BOUND * eps:
                 qf[i] = qmax[i] if qf[i] > 0.0 else -qmax[i]
         ok, nit = _finish(obj, l, b0, qmax, q0, T, qf, t, mu1, mu2, tol_c, False, HANDOVER_ITER)
         it2 += nit
