@@ -665,6 +665,7 @@ def _barrier_path(
     det = j11 * j22 - j12 * j12
     mu1 = (j22 * v1 - j12 * v2) / det if det > 0.0 else 0.0
     mu2 = (j11 * v2 - j12 * v1) / det if det > 0.0 else 0.0
+    tau_level = -1  # sum-abs: the last step's inertia-correction level (_inertia_search)
     it = 0
     if it_in >= 0:
         mu1 = mu1_in
@@ -728,7 +729,10 @@ def _barrier_path(
         ok = False
         m1 = 0.0
         m2 = 0.0
-        while True:
+        searched = obj == SUM_ABS
+        if searched:
+            ok, m1, m2, tau_level = _inertia_search(n, has_t, beta, c1, c2, W, Wt, work, tau_level)
+        while not searched:
             for i in range(n):
                 Wt[i] = W[i] + tau
             ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
@@ -798,6 +802,66 @@ def _barrier_path(
         f_known = True
         gt, beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
     return t, mu1, mu2, eps, it, False
+
+
+@kernel
+def _tau(k):
+    """Level k >= 0 of the inertia correction: TAU_FIRST times TAU_GROWTH k times (the
+    operations of the search in :func:`_barrier_path`, so the same bits)."""
+    tau = TAU_FIRST
+    for _k in range(k):
+        tau = tau * TAU_GROWTH
+    return tau
+
+
+@inlined_kernel
+def _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k):
+    """One KKT solve of the barrier path's step with ``tau = _tau(k)`` (k = -1: tau = 0) added
+    to the Hessian; returns (ok, mu1, mu2, accepted)."""
+    tau = 0.0 if k < 0 else _tau(k)
+    for i in range(n):
+        Wt[i] = W[i] + tau
+    ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
+    return ok, m1, m2, ok and neg == 0
+
+
+@inlined_kernel
+def _inertia_search(n, has_t, beta, c1, c2, W, Wt, work, level):
+    """The inertia correction of :func:`_barrier_path` (sum-abs): the smallest tau of 0,
+    TAU_FIRST, TAU_FIRST TAU_GROWTH, ... (up to TAU_MAX) for which the reduced Hessian is
+    positive definite, searched from the previous step's level instead of from 0 upwards.
+    The negative eigenvalues of the reduced Hessian do not grow with tau, so below a
+    rejected level every level is rejected and above an accepted one every level accepted:
+    the level found is the one of the upward search (measured: the same optima on 2,000 far
+    targets per n; NOTES-chainsa.md), in about 3 tries where that took level + 2. Leaves the
+    accepted step in ``work`` (the last solve). Returns (ok, mu1, mu2, level), level -1 for
+    tau = 0."""
+    ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, -1)
+    if acc:
+        return ok, m1, m2, -1
+    k = 0
+    if level > 0:
+        ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, level - 1)
+        if acc:
+            # the smallest accepted level is at or below level - 1: down to the first rejected
+            k = level - 1
+            while k > 0:
+                ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k - 1)
+                if not acc:
+                    break
+                k -= 1
+            if not acc:  # the last solve was the rejected one below: solve at k again
+                ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k)
+            return ok, m1, m2, k
+        k = level
+    tau = _tau(k)
+    while tau <= TAU_MAX:
+        ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k)
+        if acc:
+            return ok, m1, m2, k
+        k += 1
+        tau = tau * TAU_GROWTH
+    return False, m1, m2, k
 
 
 @inlined_kernel
