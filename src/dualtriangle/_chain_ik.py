@@ -32,7 +32,9 @@ converges quadratically; the sign conditions of every multiplier are then checke
 optimality: the KKT conditions of the nonsmooth problem) and a wrong guess is corrected one
 joint at a time; the reduced Hessian of the piece must be positive definite (second order,
 from the inertia of the last KKT solve). A start whose finish does not certify its point is
-discarded.
+discarded. For sum-abs the finish is first tried from an earlier converged stage (eps <= 1.5e-4,
+identification relative to eps; HANDOVER_STAGE), and the path runs on only where that finish
+is not kept.
 
 **Starts** (global over the starts only): q0, and the SCAN_STARTS best local minima (along
 each scan line) of configurations that solve ``p(q) = T`` exactly: one of the first n - 2
@@ -57,7 +59,7 @@ import math
 
 import numpy as np
 
-from ._jit import kernel, parallel_kernel, prange
+from ._jit import inlined_kernel, kernel, parallel_kernel, prange
 
 MIN_NORM, SUM_ABS, MAX_ABS = 0, 1, 2
 #: objective name -> kernel code
@@ -114,6 +116,25 @@ PRUNE_SAFETY = 3.0
 #: factor of 2.8 from the closest better start measured.
 TIE_EPS = 3e-3
 TIE_DIST = 0.05
+#: sum-abs: the path stops at the end of every converged stage from stage HANDOVER_STAGE on
+#: (the number of reductions of eps, 3: eps = 1.5e-4; per objective, 0: never; not at
+#: EPS_END, where the finish takes over anyway), and the exact finish starts from there
+#: (:func:`_start_handover`). Its identification is relative to eps: on the central path of
+#: psi a joint that does not move at the optimum keeps ``d / z = m_i`` with ``|m_i| < 1``,
+#: so ``|d| = 2 eps m_i / (1 - m_i^2)``; one with ``|d| < HANDOVER_KINK eps`` (``|d / z| <
+#: 0.99``, ID_TOL's ratio at EPS_END) starts the finish at q0, one with ``qmax - |q| <
+#: HANDOVER_BOUND eps`` (bound multiplier > 1 / HANDOVER_BOUND) on its bound. The finish (at
+#: most HANDOVER_ITER Newton iterations per active set) is kept only when it certifies an
+#: admissible point within HANDOVER_DIST (rad, max norm) of the path's point and releases no
+#: joint put at q0; otherwise the path runs on from that stage exactly as without the stop.
+#: Measured (NOTES-chainsa.md, 2,000 far targets per n = 4, 5, 6, 10, 30): where kept, the
+#: local optimum the rest of the path reaches; every finish that reached another one had
+#: released a joint put at q0 (the bend then moves to a neighbouring joint).
+HANDOVER_STAGE = (0, 3, 0)
+HANDOVER_KINK = 100.0
+HANDOVER_BOUND = 300.0
+HANDOVER_DIST = 0.1
+HANDOVER_ITER = 8
 #: Log terms per joint of F_eps per objective (min-norm: the two bounds; sum-abs: the bounds
 #: and the two of ``|d| <= z``; max-abs: the bounds and the two of ``|d| <= t``).
 BARRIER_TERMS = (2, 4, 4)
@@ -208,6 +229,8 @@ def objective(obj, q, q0):
 @kernel
 def _barrier_value(obj, q, t, q0, qmax, eps):
     """``F_eps``: the smoothed objective plus the bound barrier; inf outside the domain."""
+    if obj == SUM_ABS:
+        return _sum_abs_value(q, q0, qmax, eps)
     s = 0.0
     for i in range(q.shape[0]):
         hi = qmax[i] - q[i]
@@ -218,10 +241,7 @@ def _barrier_value(obj, q, t, q0, qmax, eps):
         d = q[i] - q0[i]
         if obj == MIN_NORM:
             s += d * d
-        elif obj == SUM_ABS:
-            z = eps + math.sqrt(eps * eps + d * d)
-            s += z - eps * math.log(2.0 * eps * z)  # z^2 - d^2 = 2 eps z
-        else:
+        else:  # max-abs (sum-abs: _sum_abs_value)
             a = t - abs(d)
             if a <= 0.0:
                 return np.inf
@@ -229,6 +249,40 @@ def _barrier_value(obj, q, t, q0, qmax, eps):
     if obj == MAX_ABS:
         s += t
     return s
+
+
+#: :func:`_sum_abs_value` keeps its running product within these bounds by exact powers of 2.
+_PROD_BIG = 2.0**400
+_PROD_SMALL = 2.0**-400
+
+
+@inlined_kernel
+def _sum_abs_value(q, q0, qmax, eps):
+    """:func:`_barrier_value` of sum-abs: ``sum_i z_i - eps log prod_i (qmax_i - q_i)
+    (qmax_i + q_i) 2 eps z_i`` (``z^2 - d^2 = 2 eps z``), the logs of all joints taken as
+    one log of their product (one log per evaluation instead of 2 n: the line search's
+    cost), the product rescaled by exact powers of 2 so that it neither overflows nor
+    underflows. Inlined: a kernel call in one branch of _barrier_value would cost every
+    objective the reference counts of its arrays."""
+    s = 0.0
+    prod = 1.0
+    e2 = 0.0  # log2 of the scale taken out of prod
+    for i in range(q.shape[0]):
+        hi = qmax[i] - q[i]
+        lo = qmax[i] + q[i]
+        if hi <= 0.0 or lo <= 0.0:
+            return np.inf
+        d = q[i] - q0[i]
+        z = eps + math.sqrt(eps * eps + d * d)
+        s += z
+        prod *= hi * lo * (2.0 * eps * z)
+        if prod > _PROD_BIG:
+            prod *= _PROD_SMALL
+            e2 += 400.0
+        elif prod < _PROD_SMALL:
+            prod *= _PROD_BIG
+            e2 -= 400.0
+    return s - eps * (math.log(prod) + e2 * math.log(2.0))
 
 
 @kernel
@@ -606,13 +660,34 @@ def _near(q, q_best, dist):
 
 
 @kernel
-def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best):
+def _barrier_path(
+    obj,
+    l,
+    b0,
+    qmax,
+    q0,
+    T,
+    q,
+    t,
+    eps_start,
+    eps_end,
+    incumbent,
+    q_best,
+    stop_eps,
+    mu1_in,
+    mu2_in,
+    it_in,
+):
     """Interior-point path from q (strictly inside), eps from eps_start to eps_end. Updates q
     in place; returns (t, mu1, mu2, eps, iterations, pruned): pruned when a converged stage
     with eps <= PRUNE_EPS gave a lower estimate (:func:`_lower_estimate`) above
     ``incumbent`` (the best objective found by earlier starts; inf: never), or when one
     with eps <= TIE_EPS ended within TIE_DIST of ``q_best`` (the incumbent's point, length
-    n; length 0: never), at which point the path stops."""
+    n; length 0: never), at which point the path stops. It also stops at the end of a
+    converged stage with eps_end < eps <= stop_eps (0.0: never; :func:`_start_handover`).
+    With it_in >= 0 the path continues one stopped there: its multipliers mu1_in, mu2_in
+    and iteration count it_in instead of the least-squares multipliers and 0 (it_in < 0),
+    and then the same operations as the path that had not stopped."""
     n = q.shape[0]
     tx = np.empty(n)
     ty = np.empty(n)
@@ -650,7 +725,12 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
     det = j11 * j22 - j12 * j12
     mu1 = (j22 * v1 - j12 * v2) / det if det > 0.0 else 0.0
     mu2 = (j11 * v2 - j12 * v1) / det if det > 0.0 else 0.0
+    tau_level = -1  # sum-abs: the last step's inertia-correction level (_inertia_search)
     it = 0
+    if it_in >= 0:
+        mu1 = mu1_in
+        mu2 = mu2_in
+        it = it_in
     stage_it = 0
     tau_last = 0.0  # the last inertia correction used (TAU_WARM)
     # F_eps at the current (q, t, eps) when known: the accepted trial point's value is reused
@@ -684,6 +764,8 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
                 return t, mu1, mu2, eps, it, True
             if eps <= eps_end:
                 break
+            if converged and eps <= stop_eps:
+                break
             eps = max(eps_end, min(EPS_SHRINK * eps, eps**1.5))
             stage_it = 0
             gt, beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
@@ -710,7 +792,10 @@ def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent,
         ok = False
         m1 = 0.0
         m2 = 0.0
-        while True:
+        searched = obj == SUM_ABS
+        if searched:
+            ok, m1, m2, tau_level = _inertia_search(n, has_t, beta, c1, c2, W, Wt, work, tau_level)
+        while not searched:
             for i in range(n):
                 Wt[i] = W[i] + tau
             if GN_DIAGONAL[obj] and gn_only:
@@ -851,6 +936,75 @@ def _project(l, b0, qmax, q0, T, eps, qt, sx, sy, px, py, f_trial, nu, phi_max):
         if not cn_new <= PROJECT_RATE * cn:
             return False, px, py, f_trial
     return False, px, py, f_trial
+
+
+@kernel
+def _tau(k):
+    """Level k >= 0 of the inertia correction: TAU_FIRST times TAU_GROWTH k times (the
+    operations of the search in :func:`_barrier_path`, so the same bits)."""
+    tau = TAU_FIRST
+    for _k in range(k):
+        tau = tau * TAU_GROWTH
+    return tau
+
+
+@inlined_kernel
+def _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k):
+    """One KKT solve of the barrier path's step with ``tau = _tau(k)`` (k = -1: tau = 0) added
+    to the Hessian; returns (ok, mu1, mu2, accepted)."""
+    tau = 0.0 if k < 0 else _tau(k)
+    for i in range(n):
+        Wt[i] = W[i] + tau
+    ok, m1, m2, neg = _kkt(n, has_t, beta + tau, -c1, -c2, work, 0, True)
+    return ok, m1, m2, ok and neg == 0
+
+
+@inlined_kernel
+def _inertia_search(n, has_t, beta, c1, c2, W, Wt, work, level):
+    """The inertia correction of :func:`_barrier_path` (sum-abs): the smallest tau of 0,
+    TAU_FIRST, TAU_FIRST TAU_GROWTH, ... (up to TAU_MAX) for which the reduced Hessian is
+    positive definite, searched from the previous step's level instead of from 0 upwards.
+    The negative eigenvalues of the reduced Hessian do not grow with tau, so below a
+    rejected level every level is rejected and above an accepted one every level accepted:
+    the level found is the one of the upward search (measured: the same optima on 2,000 far
+    targets per n; NOTES-chainsa.md), in about 3 tries where that took level + 2. Leaves the
+    accepted step in ``work`` (the last solve). Returns (ok, mu1, mu2, level), level -1 for
+    tau = 0."""
+    ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, -1)
+    if acc:
+        return ok, m1, m2, -1
+    k = 0
+    if level > 0:
+        ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, level - 1)
+        if acc:
+            # the smallest accepted level is at or below level - 1: down to the first rejected
+            k = level - 1
+            while k > 0:
+                ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k - 1)
+                if not acc:
+                    break
+                k -= 1
+            if not acc:  # the last solve was the rejected one below: solve at k again
+                ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k)
+            return ok, m1, m2, k
+        k = level
+    tau = _tau(k)
+    while tau <= TAU_MAX:
+        ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, k)
+        if acc:
+            return ok, m1, m2, k
+        k += 1
+        tau = tau * TAU_GROWTH
+    return False, m1, m2, k
+
+
+@inlined_kernel
+def _barrier_phase(obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best):
+    """:func:`_barrier_path` from a start to eps_end, without a stop (inlined: no second
+    call with its reference counts)."""
+    return _barrier_path(
+        obj, l, b0, qmax, q0, T, q, t, eps_start, eps_end, incumbent, q_best, 0.0, 0.0, 0.0, -1
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -1162,6 +1316,9 @@ def _run_start_near(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent, q_
         q[i] = min(max(start[i], -START_FRACTION * qmax[i]), START_FRACTION * qmax[i])
         t = max(t, abs(q[i] - q0[i]))
     t = 1.05 * t + 1e-2  # max-abs: strictly above every |d_i|
+    if HANDOVER_STAGE[obj] > 0:
+        # sum-abs: the finish from an earlier stage of the same path
+        return _start_handover(obj, l, b0, qmax, lim, q0, T, tol_c, q, t, incumbent, q_best)
     # the finish certifies its point, so it is tried even where the path stopped early
     # (rounding can stall the merit function near EPS_END)
     t, mu1, mu2, _eps, it, pruned = _barrier_phase(
@@ -1172,6 +1329,111 @@ def _run_start_near(obj, l, b0, qmax, lim, q0, T, start, tol_c, q, incumbent, q_
     ok, it2 = _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, False, FINISH_ITER)
     ok = ok and _admissible(l, b0, lim, T, q, tol_c)
     return ok, objective(obj, q, q0), it + it2
+
+
+@kernel
+def _stage_eps(obj, k):
+    """The barrier parameter of stage k of the path (k = 0: EPS_START), by the recurrence of
+    :func:`_barrier_path` (the same operations, so the same bits)."""
+    eps = EPS_START
+    for _k in range(k):
+        eps = max(EPS_END[obj], min(EPS_SHRINK * eps, eps**1.5))
+    return eps
+
+
+@kernel
+def _start_handover(obj, l, b0, qmax, lim, q0, T, tol_c, q, t, incumbent, q_best):
+    """:func:`_run_start_near` with the handover of HANDOVER_STAGE (q: the clipped start, t:
+    max-abs's start): the path stops at the end of every converged stage from that one on,
+    and the exact finish is tried from there; where its point is not kept (see
+    HANDOVER_STAGE), the path runs on from that stage as without the stop."""
+    n = q.shape[0]
+    stop = _stage_eps(obj, HANDOVER_STAGE[obj])
+    eps_start = EPS_START
+    mu1 = 0.0
+    mu2 = 0.0
+    it = -1
+    it2 = 0
+    qf = np.empty(n)
+    at_q0 = np.empty(n, np.bool_)
+    while True:
+        t, mu1, mu2, eps, it, pruned = _barrier_path(
+            obj,
+            l,
+            b0,
+            qmax,
+            q0,
+            T,
+            q,
+            t,
+            eps_start,
+            EPS_END[obj],
+            incumbent,
+            q_best,
+            stop,
+            mu1,
+            mu2,
+            it,
+        )
+        if pruned:
+            return False, objective(obj, q, q0), it + it2
+        # stopped at a stage's end when converged there: a path that ends otherwise (no
+        # descent step, MAX_BARRIER_ITER) ends unconverged or out of iterations, or at EPS_END,
+        # and then goes to the finish as without the stop
+        if not (
+            EPS_END[obj] < eps <= stop
+            and it < MAX_BARRIER_ITER
+            and _stage_converged(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, eps)
+        ):
+            break
+        # the finish's identification relative to eps (see HANDOVER_STAGE): the identified
+        # joints are put on their piece, which the finish then recognises
+        for i in range(n):
+            qf[i] = q[i]
+            at_q0[i] = False
+            if abs(qf[i] - q0[i]) < HANDOVER_KINK * eps:
+                qf[i] = q0[i]
+                at_q0[i] = True
+            elif qmax[i] - abs(qf[i]) < HANDOVER_BOUND * eps:
+                qf[i] = qmax[i] if qf[i] > 0.0 else -qmax[i]
+        ok, nit = _finish(obj, l, b0, qmax, q0, T, qf, t, mu1, mu2, tol_c, False, HANDOVER_ITER)
+        it2 += nit
+        ok = ok and _admissible(l, b0, lim, T, qf, tol_c) and _near(qf, q, HANDOVER_DIST)
+        for i in range(n):
+            if at_q0[i] and qf[i] != q0[i]:
+                # a joint put at q0 that the finish released (its multiplier said it moves):
+                # the finish then walked from a wrong piece, which can end at a neighbouring
+                # optimum (measured): not kept
+                ok = False
+        if ok:
+            q[:] = qf
+            return True, objective(obj, q, q0), it + it2
+        # the rest of the path, from the stage's end (the same eps as without the stop)
+        eps_start = max(EPS_END[obj], min(EPS_SHRINK * eps, eps**1.5))
+        stop = eps_start
+    ok, it3 = _finish(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, tol_c, False, FINISH_ITER)
+    ok = ok and _admissible(l, b0, lim, T, q, tol_c)
+    return ok, objective(obj, q, q0), it + it2 + it3
+
+
+@kernel
+def _stage_converged(obj, l, b0, qmax, q0, T, q, t, mu1, mu2, eps):
+    """The barrier path's stage test at (q, t, mu, eps): KKT residual <= STAGE_KAPPA eps
+    (the same operations as :func:`_barrier_path`'s, so the same answer)."""
+    n = q.shape[0]
+    tx = np.empty(n)
+    ty = np.empty(n)
+    g = np.empty(n)
+    W = np.empty(n)
+    bt = np.empty(n)
+    px, py = _chain(l, b0, q, tx, ty)
+    gt, _beta = _barrier_derivs(obj, q, t, q0, qmax, eps, g, W, bt)
+    res = max(abs(px - T[0]), abs(py - T[1]))
+    for i in range(n):
+        res = max(res, abs(g[i] - (-mu1 * ty[i] + mu2 * tx[i])))
+    if obj == MAX_ABS:
+        res = max(res, abs(gt))
+    return res <= STAGE_KAPPA * eps
 
 
 # --------------------------------------------------------------------------------------
