@@ -55,7 +55,11 @@ digits accordingly), and after issue 9's sixth session (the n = 3 solver's candi
 take their sines from eq. (7)'s complex product, the statics flow's step a warm-started Jacobi
 and another choice of the next h: every float at rounding level, at most 1.3e-14 absolute (a
 simulated end-point), q at most 3.7e-15; 14 ``simulate`` iteration counts move by -6 .. +4; no
-status, flag or message other than its printed digits); the
+status, flag or message other than its printed digits), and after issue 9's seventh session
+(the n = 3 grid's inlined atan2 / sincos within 1 ulp of libm's, the n >= 4 min-norm barrier
+phase's projection, curvature and warm inertia correction, the sum-abs early finish: every
+float at rounding level, at most 3.6e-15 absolute (an objective value), q at most 7.5e-16; no
+iteration count, status, flag or message other than its printed digits); the
 versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
 for the same machine and library versions.
 
