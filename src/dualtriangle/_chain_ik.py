@@ -23,7 +23,9 @@ d^2)``), max-abs keeps ``t`` as a variable with ``-eps log(t^2 - d_i^2)`` (one b
 Each Newton step solves the KKT system with the exact Hessian; where the reduced Hessian is not
 positive definite (read off the inertia), ``tau I`` is added (inertia correction), so every step
 is a descent direction of the exact penalty ``F_eps + nu |p - T|``, searched with
-fraction-to-boundary, Armijo backtracking and a second-order correction. eps shrinks
+fraction-to-boundary, Armijo backtracking and a second-order correction (min-norm, from the
+second stage on: the curvature term at any violation, the inertia correction warm-started, and
+a rejected correction projected onto p = T: CURVATURE_AFTER_FIRST, TAU_WARM, PROJECT). eps shrinks
 superlinearly from EPS_START to EPS_END (at most STAGE_ITER Newton steps per value). Then an
 **exact active-set finish**: joints at a bound
 (and for sum-abs joints that do not move, for max-abs joints with ``|d_i| = t``) are identified,
@@ -96,8 +98,8 @@ ID_TOL_BOUND = 1e-3
 #: slack is eps: the duality-gap bound of convex interior-point methods, locally), and moving
 #: onto p = T changes f by about mu . (p - T). The problem is not convex, so this is an
 #: estimate, not a bound: PRUNE_SAFETY is its margin. Measured against all starts run to the
-#: end (tests/test_redundancy_general.py, and NOTES-chain.md): the same answer bit for bit on
-#: every target. In the measurement that chose the constants (2,870 starts, n = 4-100, every
+#: end (tests/test_redundancy_general.py, and issue 9's measurements): the same answer bit for bit
+#: on every target. In the measurement that chose the constants (2,870 starts, n = 4-100, every
 #: objective) factor 1 lost no winner on converged stages; unconverged ones (far from p = T,
 #: the multiplier estimate poor) did. PRUNE_EPS keeps the rule off the first stage (eps =
 #: 0.1), where a converged stage can still be 0.6 b from T.
@@ -127,7 +129,7 @@ TIE_DIST = 0.05
 #: most HANDOVER_ITER Newton iterations per active set) is kept only when it certifies an
 #: admissible point within HANDOVER_DIST (rad, max norm) of the path's point and releases no
 #: joint put at q0; otherwise the path runs on from that stage exactly as without the stop.
-#: Measured (NOTES-chainsa.md, 2,000 far targets per n = 4, 5, 6, 10, 30): where kept, the
+#: Measured (issue 9, 2,000 far targets per n = 4, 5, 6, 10, 30): where kept, the
 #: local optimum the rest of the path reaches; every finish that reached another one had
 #: released a joint put at q0 (the bend then moves to a neighbouring joint).
 HANDOVER_STAGE = (0, 3, 0)
@@ -967,7 +969,7 @@ def _inertia_search(n, has_t, beta, c1, c2, W, Wt, work, level):
     The negative eigenvalues of the reduced Hessian do not grow with tau, so below a
     rejected level every level is rejected and above an accepted one every level accepted:
     the level found is the one of the upward search (measured: the same optima on 2,000 far
-    targets per n; NOTES-chainsa.md), in about 3 tries where that took level + 2. Leaves the
+    targets per n, issue 9), in about 3 tries where that took level + 2. Leaves the
     accepted step in ``work`` (the last solve). Returns (ok, mu1, mu2, level), level -1 for
     tau = 0."""
     ok, m1, m2, acc = _inertia_try(n, has_t, beta, c1, c2, W, Wt, work, -1)

@@ -39,7 +39,7 @@ an interval. The method, per (piece, branch), all in one compiled kernel (:func:
    within the tie tolerance of the best; only feasible ones (every g_k, the predicate of
    :func:`constraints.feasible_mask`) compete, under :func:`_n3._choose`'s tie rule.
 
-Guarantee (stated for docs/conventions.md in NOTES-n3.md): the returned q is feasible
+Guarantee (stated in docs/conventions.md): the returned q is feasible
 (``feasible_mask`` True, computed by the same kernel), lies on the solution curve (end-point
 error of ``_n3._point``, <= 1e-12 b), and its objective is no worse than that of any feasible
 sample (so no worse than a brute force at the same density) and, for every feasible interval

@@ -538,7 +538,7 @@ def _pencil_margin_into(
     """:func:`_pencil_margin` in the scratch ``dlo, dhi, D0, D1, w`` (n,) and ``H1, A, V``
     (n, n), all overwritten, which a batch allocates once for all its rows; the same operations
     in the same order. Inlined into its callers: a separate call per row, with its reference
-    counts, and the allocations were ~20 % of after_ik_batch at n = 3 (NOTES-stages2)."""
+    counts, and the allocations were ~20 % of after_ik_batch at n = 3 (measured, issue 9)."""
     n = cphi.shape[0]
     # A: H(1) = H0 + H1, then V^T H1; V: the eigenvectors of H(1); w: eigenvalues
     U = 0.0
