@@ -130,7 +130,9 @@ class Row:
 
 
 def median_time(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
-    """Median wall time of ``repeat`` calls of fn, and the last result."""
+    """Median wall time of ``repeat`` calls of fn after one untimed call (which compiles or
+    loads the kernels it needs), and the last result."""
+    fn()
     times, out = [], None
     for _ in range(repeat):
         t = time.perf_counter()
@@ -141,7 +143,11 @@ def median_time(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
 
 def per_call(fn: Callable[[object], object], items: Sequence, budget: float = np.inf):
     """Median wall time of fn(item) over the items, stopping once ``budget`` seconds are spent
-    (after at least one); and how many were timed."""
+    (after at least one); and how many were timed. One untimed call on the first item comes
+    first: it compiles or loads the kernels it needs (a cold cache would otherwise time a
+    compilation and, with a budget, end the row there)."""
+    if len(items):
+        fn(items[0])
     times = []
     for item in items:
         t = time.perf_counter()
