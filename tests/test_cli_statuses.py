@@ -351,7 +351,8 @@ def test_sigint_to_a_long_path_exits_130_with_its_rows(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130
+    # the run's own words when it did not stop on the interrupt (seen once in CI: exit 0)
+    assert proc.returncode == 130, (proc.returncode, stdout[-500:], stderr[-3000:])
     assert "Traceback" not in stderr
     (line,) = stdout.splitlines()
     obj = json.loads(line)
@@ -569,7 +570,8 @@ def test_sigint_while_the_package_imports_exits_130_without_a_traceback(tmp_path
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130
+    # the run's own words when it did not stop on the interrupt
+    assert proc.returncode == 130, (proc.returncode, stdout[-500:], stderr[-3000:])
     assert "Traceback" not in stderr
     if as_json:
         (line,) = stdout.splitlines()
