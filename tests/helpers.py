@@ -12,6 +12,7 @@ import re
 import numpy as np
 
 from dualtriangle import Manipulator, Segment
+from dualtriangle import kinematics as kin
 from dualtriangle import segment as sg
 from dualtriangle.cli import main
 
@@ -88,3 +89,46 @@ def rounded_numbers(text: str) -> str:
     """Numbers inside a message to 8 significant digits (how messages are compared across
     library versions, whose last digits differ)."""
     return _NUMBER.sub(lambda m: f"{float(m.group()):.8g}", text)
+
+
+# --------------------------------------------------------------------------------------
+# chains of n >= 4 segments: the benchmark's q0 and far targets, and the closed form eq. (7)
+
+
+def q0_for(n: int) -> np.ndarray:
+    """The paper's q0 = (-0.1, 0.1, 0.1) continued with 0.1 (as benchmarks/run.py)."""
+    return np.r_[-0.1, np.full(n - 1, 0.1)]
+
+
+def far_targets(arm, q0, count: int, seed: int) -> np.ndarray:
+    """p(q) for q uniform in +-0.6 of the limits, at least half the reach from p(q0)."""
+    rng = np.random.default_rng(seed)
+    p0 = kin.endpoint(arm, q0)
+    out: list[np.ndarray] = []
+    while len(out) < count:
+        T = kin.endpoint(arm, rng.uniform(-0.6, 0.6, (4 * count, arm.n)) * arm.joint_limits)
+        out.extend(T[np.linalg.norm(T - p0, axis=1) >= 0.5 * arm.reach])
+    return np.array(out[:count])
+
+
+def complete_by_closed_form(arm, T, head) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Both elbows' configurations (rows) with the first n - 2 angles ``head`` (rows) that
+    reach T by the two-link closed form (eq. 7), and where they exist: ``[(q, ok)]`` for
+    elbow +1 then -1."""
+    l = arm.link_lengths
+    n = arm.n
+    phi = np.cumsum(head, axis=1)
+    px = arm.base_offset + (l[: n - 2] * np.cos(phi)).sum(1)
+    py = (l[: n - 2] * np.sin(phi)).sum(1)
+    vx, vy = T[0] - px, T[1] - py
+    la, lb = l[n - 2], l[n - 1]
+    C = (vx * vx + vy * vy - la * la - lb * lb) / (2 * la * lb)
+    out = []
+    for elbow in (1.0, -1.0):
+        S = elbow * np.sqrt(np.clip(1 - C * C, 0, 1))
+        qb = np.arctan2(S, C)
+        qa = np.angle(
+            np.exp(1j * (np.arctan2(vy, vx) - np.arctan2(lb * S, la + lb * C) - phi[:, -1]))
+        )
+        out.append((np.c_[head, qa, qb], np.abs(C) <= 1))
+    return out

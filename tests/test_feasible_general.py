@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import q0_for
 
 from dualtriangle import constraints as C
 from dualtriangle import kinematics as kin
@@ -30,10 +31,6 @@ CASES = {
     5: (np.array([8.14, -4.91]), np.array([-0.054, -0.129])),
 }
 SAMPLES = {4: 200_000, 5: 300_000}
-
-
-def q0_for(n):
-    return np.r_[-0.1, np.full(n - 1, 0.1)]
 
 
 def two_link_samples(arm, T, lo, hi, count, seed):

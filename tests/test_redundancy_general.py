@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import complete_by_closed_form, far_targets, q0_for
 from scipy.optimize import minimize
 
 from dualtriangle import Manipulator, Segment
@@ -36,45 +37,13 @@ def objective(name, q, q0):
     return (d * d).sum(-1)
 
 
-def q0_for(n):
-    """The paper's q0 = (-0.1, 0.1, 0.1) continued with 0.1."""
-    return np.r_[-0.1, np.full(n - 1, 0.1)]
-
-
-def far_targets(arm, q0, count, seed):
-    """p(q) for q uniform in +-0.6 of the limits, at least half the reach from p(q0)."""
-    rng = np.random.default_rng(seed)
-    p0 = kin.endpoint(arm, q0)
-    out = []
-    while len(out) < count:
-        T = kin.endpoint(arm, rng.uniform(-0.6, 0.6, (4 * count, arm.n)) * arm.joint_limits)
-        out.extend(T[np.linalg.norm(T - p0, axis=1) >= 0.5 * arm.reach])
-    return np.array(out[:count])
-
-
 # --------------------------------------------------------------------------------------
 # the independent reference
 
 
 def _complete(arm, T, head):
     """Configurations (both elbows) with the given first n - 2 angles that reach T (eq. 7)."""
-    l = arm.link_lengths
-    n = arm.n
-    phi = np.cumsum(head, axis=1)
-    px = arm.base_offset + (l[: n - 2] * np.cos(phi)).sum(1)
-    py = (l[: n - 2] * np.sin(phi)).sum(1)
-    vx, vy = T[0] - px, T[1] - py
-    la, lb = l[n - 2], l[n - 1]
-    C = (vx * vx + vy * vy - la * la - lb * lb) / (2 * la * lb)
-    qs, oks = [], []
-    for elbow in (1.0, -1.0):
-        S = elbow * np.sqrt(np.clip(1 - C * C, 0, 1))
-        qb = np.arctan2(S, C)
-        qa = np.angle(
-            np.exp(1j * (np.arctan2(vy, vx) - np.arctan2(lb * S, la + lb * C) - phi[:, -1]))
-        )
-        qs.append(np.c_[head, qa, qb])
-        oks.append(np.abs(C) <= 1)
+    qs, oks = zip(*complete_by_closed_form(arm, T, head), strict=True)
     return np.concatenate(qs), np.concatenate(oks)
 
 
