@@ -164,10 +164,6 @@ MAX_HALVINGS = 40
 PROJECT = (True, False, False)
 PROJECT_ITER = 3
 PROJECT_RATE = 0.5
-#: Per objective (sum-abs only; needs PROJECT off): the line search evaluates F_eps at a
-#: second-order correction before its end-point and skips the end-point (n sincos) when
-#: F_eps alone fails the Armijo test: the same accept / reject decisions, bit for bit.
-SOC_VALUE_FIRST = (False, True, False)
 #: Inertia correction: first tau, growth factor, largest tau tried.
 TAU_FIRST, TAU_GROWTH, TAU_MAX = 1e-6, 10.0, 1e12
 #: Per objective (min-norm only): after a step that needed one, the inertia correction starts
@@ -854,23 +850,21 @@ def _barrier_path(
                 if _max_step(obj, q, t, q0, qmax, soc, alpha * dt) >= 1.0:
                     for i in range(n):
                         qt[i] = q[i] + soc[i]
-                    if SOC_VALUE_FIRST[obj]:
+                    project = PROJECT[obj] and eps < EPS_START
+                    f_trial = _barrier_value(obj, qt, tt, q0, qmax, eps)
+                    if not project and not f_trial <= phi0 + ARMIJO * alpha * slope:
                         # F_eps alone above the Armijo bound rejects the correction (the
                         # penalty term is >= 0 and adding it rounds monotonically): the same
-                        # decision without the end-point's n sincos; a rejected correction's
-                        # end-point and tails are not used again (no projection)
-                        f_trial = _barrier_value(obj, qt, tt, q0, qmax, eps)
-                        if not f_trial <= phi0 + ARMIJO * alpha * slope:
-                            alpha *= 0.5
-                            continue
+                        # decision without the end-point's n sincos, which only the
+                        # projection would use after a rejection
+                        alpha *= 0.5
+                        continue
                     pxa, pya = _chain(l, b0, qt, sx, sy)
-                    if not SOC_VALUE_FIRST[obj]:
-                        f_trial = _barrier_value(obj, qt, tt, q0, qmax, eps)
                     phi2 = f_trial + nu * math.hypot(pxa - T[0], pya - T[1])
                     if phi2 <= phi0 + ARMIJO * alpha * slope:
                         accepted = True
                         break
-                    if PROJECT[obj] and eps < EPS_START:
+                    if project:
                         accepted, pxa, pya, f_trial = _project(
                             l,
                             b0,
