@@ -14,8 +14,15 @@ shared, so the ratios are the point.
 Targets (as the issue says): q uniform in +-TARGET_FRACTION of each joint limit, target =
 p(q), the paper's arm, q0 = (-0.1, 0.1, 0.1), seeded. For n segments (the rows "n = ...")
 the paper's segment n times, q0 = (-0.1, 0.1, ..., 0.1), and only "far" targets: at least
-half the reach from the end-point of q0. Those rows take one target after another until
-their time budget is spent (at least one) and report the median per target.
+half the reach from the end-point of q0. Those rows time one target after another (the same
+far targets every round) and report the median per target; the rows are measured in
+alternation, ``n_rounds`` rounds of every row in turn, and a row's value is the median of its
+rounds, a ratio row's the median of the per-round ratios (so a minute of a busy host slows
+numerator and denominator alike instead of one of them).
+
+The batch rows' ratio to the floor is measured the same way: every repeat of a row is preceded
+by the floor on the same targets (median of ``floor_pair`` calls), and the ratio is the median
+of the per-repeat ratios.
 
 ``--smoke``: tiny sizes and one repeat for every row (the n-segment rows with n capped at
 SMOKE_MAX_N), a few seconds; it checks the harness runs and measures nothing meaningful.
@@ -70,8 +77,9 @@ class Sizes:
     sim_single: int  # statics.simulate calls, one per target
     sim_batch: int  # targets of the batched simulate (statics._simulate_batch)
     slsqp: int  # targets of the SLSQP baseline, per objective
-    n_budget: float  # seconds per n-segment row (at least one target)
-    n_max_targets: int  # targets per n-segment row at most
+    floor_pair: int  # floor calls before each repeat of a batch row (median; the row's ratio)
+    n_targets: int  # far targets per n-segment row
+    n_rounds: int  # rounds of the n-segment rows, measured in alternation (median)
     max_n: int | None  # cap on n (smoke only)
 
 
@@ -84,8 +92,9 @@ FULL = Sizes(
     sim_single=15,
     sim_batch=10_000,
     slsqp=60,
-    n_budget=12.0,
-    n_max_targets=20,
+    floor_pair=5,
+    n_targets=200,
+    n_rounds=7,
     max_n=None,
 )
 SMOKE = Sizes(
@@ -97,8 +106,9 @@ SMOKE = Sizes(
     sim_single=1,
     sim_batch=2,
     slsqp=2,
-    n_budget=0.0,
-    n_max_targets=1,
+    floor_pair=1,
+    n_targets=1,
+    n_rounds=1,
     max_n=SMOKE_MAX_N,
 )
 LARGE_BATCH = 100_000
@@ -141,11 +151,33 @@ def median_time(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
-def per_call(fn: Callable[[object], object], items: Sequence, budget: float = np.inf):
-    """Median wall time of fn(item) over the items, stopping once ``budget`` seconds are spent
-    (after at least one); and how many were timed. One untimed call on the first item comes
-    first: it compiles or loads the kernels it needs (a cold cache would otherwise time a
-    compilation and, with a budget, end the row there)."""
+def paired_time(
+    fn: Callable[[], object], base: Callable[[], object], repeat: int, base_repeat: int
+) -> tuple[float, float, list[float], object]:
+    """``median_time`` of fn, each repeat preceded by ``base_repeat`` calls of base (the
+    floor): fn's median time, the median of the per-repeat ratios t_fn / median(t_base), every
+    base time, and fn's last result. One untimed call of each comes first."""
+    fn()
+    base()
+    times, ratios, base_times, out = [], [], [], None
+    for _ in range(repeat):
+        b = []
+        for _ in range(base_repeat):
+            t = time.perf_counter()
+            base()
+            b.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+        ratios.append(times[-1] / statistics.median(b))
+        base_times += b
+    return statistics.median(times), statistics.median(ratios), base_times, out
+
+
+def per_call(fn: Callable[[object], object], items: Sequence) -> tuple[float, int]:
+    """Median wall time of fn(item) over the items, and how many were timed. One untimed call
+    on the first item comes first: it compiles or loads the kernels it needs (a cold cache
+    would otherwise time a compilation)."""
     if len(items):
         fn(items[0])
     times = []
@@ -153,8 +185,6 @@ def per_call(fn: Callable[[object], object], items: Sequence, budget: float = np
         t = time.perf_counter()
         fn(item)
         times.append(time.perf_counter() - t)
-        if sum(times) >= budget:
-            break
     return statistics.median(times), len(times)
 
 
@@ -267,17 +297,16 @@ class Bench:
         print(f"  {row.name}: {fmt_value(row.value, row.unit)}", file=sys.stderr, flush=True)
         return row
 
-    def rate(self, name, count, seconds, goal=None, floor_goal=None, note=""):
+    def rate(self, name, count, seconds, goal=None, floor_goal=None, note="", floor_ratio=None):
+        """A rate row; its floor ratio measured alongside it (``paired_time``) or, if not
+        given, from the floor's rate measured first."""
         rate = count / seconds
-        return self.add(Row(name, RATE, rate, self.floor_rate / rate, goal, floor_goal, note))
+        if floor_ratio is None:
+            floor_ratio = self.floor_rate / rate
+        return self.add(Row(name, RATE, rate, floor_ratio, goal, floor_goal, note))
 
     def latency(self, name, seconds, goal=None, note=""):
         return self.add(Row(name, LATENCY, seconds, seconds * self.floor_rate, goal, note=note))
-
-    def ratio(self, name, num: Row, den: Row, goal=None, note=""):
-        if num.value is None or den.value is None:
-            return self.add(Row(name, RATIO, None, goal=goal, note="needs a skipped row"))
-        return self.add(Row(name, RATIO, num.value / den.value, goal=goal, note=note))
 
     def skipped(self, name, unit, goal=None, note="skipped (--skip-slow)"):
         return self.add(Row(name, unit, None, goal=goal, note=note))
@@ -291,7 +320,11 @@ class Bench:
         q_true, T = draw(arm, count)
         label = f"{count:,} targets"
         branch = np.where(q_true[:, 2] >= 0, 1, -1)
-        t, _ = median_time(lambda: kin.ik_given_q1(arm, T, q_true[:, 0], branch), s.floor_repeat)
+
+        def floor():
+            return kin.ik_given_q1(arm, T, q_true[:, 0], branch)
+
+        t, _ = median_time(floor, s.floor_repeat)
         self.floor_rate = count / t
         self.rate(f"floor: ik_given_q1 (eq. 7) batch{suffix}", count, t, note=label)
         goals = {  # (rate, floor ratio) from the issue
@@ -302,12 +335,13 @@ class Bench:
         }
         results = {}
         for objective, (goal, floor_goal) in goals.items():
-            t, res = median_time(lambda o=objective: rd.ik(arm, T, q0, o), s.repeat)
+            t, ratio, _, res = paired_time(
+                lambda o=objective: rd.ik(arm, T, q0, o), floor, s.repeat, s.floor_pair
+            )
             results[objective] = res
             ok = np.mean(res.success)
-            self.rate(
-                f"batch ik {objective}{suffix}", count, t, goal, floor_goal, f"{label}, ok {ok:.0%}"
-            )
+            note = f"{label}, ok {ok:.0%}"
+            self.rate(f"batch ik {objective}{suffix}", count, t, goal, floor_goal, note, ratio)
         if not suffix:
             # the issue's draw lands 3 of 4 steps beyond a limit, and every failure costs a
             # message; the same row where every step lands inside (the case the issue's
@@ -384,30 +418,60 @@ class Bench:
 
     # n-segment rows -------------------------------------------------------------------
 
-    def n_row(self, objective: str, n: int, goal=None, slow=False) -> Row:
-        name = f"{objective} n = {n} (far)"
-        if slow and self.skip_slow:
-            return self.skipped(name, LATENCY, goal)
-        s = self.sizes
-        n_used = n if s.max_n is None else min(n, s.max_n)
-        arm = presets.paper_arm(n_used)
-        q0 = q0_for(n_used)
-        T = far_targets(arm, q0, s.n_max_targets)
-        t, k = per_call(lambda target: rd.ik(arm, target, q0, objective), T, s.n_budget)
-        note = f"median over {k} far targets"
-        if n_used != n:
-            note += f" (smoke: n = {n_used})"
-        return self.latency(name, t, goal, note)
-
     def n_rows(self):
-        mn = {
-            n: self.n_row("min-norm", n, 2e-3 if n == 100 else None, slow=n == 100)
-            for n in (4, 10, 30, 100)
+        """min-norm n = 4, 10, 30, 100 and sum-abs n = 10, 30 on far targets, in alternation
+        (``n_rounds`` rounds of every row in turn); then the ratio rows, each the median of
+        its per-round ratios."""
+        s = self.sizes
+        rows = [("min-norm", n) for n in (4, 10, 30, 100)] + [("sum-abs", 10), ("sum-abs", 30)]
+        slow = {("min-norm", 100), ("sum-abs", 30)}
+        goals = {("min-norm", 100): 2e-3}
+        runs = {}  # (objective, n) -> (one target's ik, the far targets)
+        far: dict[int, np.ndarray] = {}  # n -> far targets (one draw for both objectives)
+        for objective, n in rows:
+            if (objective, n) in slow and self.skip_slow:
+                continue
+            n_used = n if s.max_n is None else min(n, s.max_n)
+            arm = presets.paper_arm(n_used)
+            q0 = q0_for(n_used)
+            if n_used not in far:
+                far[n_used] = far_targets(arm, q0, s.n_targets)
+
+            def run(target, arm=arm, q0=q0, objective=objective):
+                return rd.ik(arm, target, q0, objective)
+
+            runs[objective, n] = (run, far[n_used])
+        rounds: dict[tuple[str, int], list[float]] = {key: [] for key in runs}
+        for _ in range(s.n_rounds):
+            for key, (run, T) in runs.items():
+                rounds[key].append(per_call(run, T)[0])
+        # printed in the issue's order: each ratio after the rows it divides
+        ratios = {
+            ("min-norm", 100): ("min-norm t(100) / t(10)", ("min-norm", 10), 15),
+            ("sum-abs", 10): ("sum-abs / min-norm, n = 10", ("min-norm", 10), 3),
+            ("sum-abs", 30): ("sum-abs / min-norm, n = 30", ("min-norm", 30), 3),
         }
-        self.ratio("min-norm t(100) / t(10)", mn[100], mn[10], 15)
-        for n in (10, 30):
-            sa = self.n_row("sum-abs", n, slow=n == 30)
-            self.ratio(f"sum-abs / min-norm, n = {n}", sa, mn[n], 3)
+        for key in rows:
+            objective, n = key
+            name = f"{objective} n = {n} (far)"
+            if key not in runs:
+                self.skipped(name, LATENCY, goals.get(key))
+            else:
+                note = f"median per target over {s.n_targets} far targets, of {s.n_rounds} rounds"
+                if s.max_n is not None and n > s.max_n:
+                    note += f" (smoke: n = {s.max_n})"
+                self.latency(name, statistics.median(rounds[key]), goals.get(key), note)
+            if key in ratios:
+                ratio_name, den, goal = ratios[key]
+                self.paired_ratio(ratio_name, rounds, key, den, goal)
+
+    def paired_ratio(self, name, rounds, num, den, goal):
+        """The median over the rounds of the ratio of two rows measured in the same round."""
+        if num not in rounds or den not in rounds:
+            return self.add(Row(name, RATIO, None, goal=goal, note="needs a skipped row"))
+        ratios = [a / b for a, b in zip(rounds[num], rounds[den], strict=True)]
+        note = f"median of {len(ratios)} per-round ratios"
+        return self.add(Row(name, RATIO, statistics.median(ratios), goal=goal, note=note))
 
 
 def environment() -> dict[str, object]:
@@ -464,9 +528,15 @@ def main(argv=None) -> int:
     print(
         f"paper's arm, q0 = {presets.Q0}, targets p(q) for q uniform in +-{TARGET_FRACTION} of "
         f"each joint limit (seed {SEED}); far: >= {FAR_FRACTION} reach from p(q0); "
-        f"batch rows median of {sizes.repeat}, floor of {sizes.floor_repeat}"
+        f"batch rows median of {sizes.repeat}, floor of {sizes.floor_repeat}; "
+        f"n-segment rows {sizes.n_targets} far targets, "
+        f"median of {sizes.n_rounds} alternated rounds"
     )
-    print("x floor: closed-form eq. (7) evaluations per target; x off: factor short of the goal")
+    print(
+        "x floor: closed-form eq. (7) evaluations per target (batch ik rows: median of the "
+        f"ratios to the floor timed before each repeat, {sizes.floor_pair} calls); "
+        "x off: factor short of the goal"
+    )
     print()
     print(table(bench.rows))
     print()
