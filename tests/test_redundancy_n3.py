@@ -557,3 +557,153 @@ def test_sincos_within_an_ulp_of_libm():
     _sincos_loops(np.array([0.0, -0.0, np.nan]), s, c, s_libm, c_libm)
     assert s[0] == 0.0 and c[0] == 1.0 and s[1] == 0.0 and c[1] == 1.0
     assert np.isnan(s[2]) and np.isnan(c[2])
+
+
+# --- min-norm's per-joint bounds (_variations, _min_norm_partials, _min_norm_second_look) ---
+
+
+@numba.njit
+def _min_norm_samples(pc, s, branch, q0, limits, links, limit_margin, h, q, FG, gF, gG):
+    """At every s: q (_point), F = dq . t and G = dF/dlambda (_candidate_functions), and the
+    gradients of F and G in q by central differences of _candidate_functions with step h."""
+    F = np.zeros(15)
+    dF = np.zeros(15)
+    for j in range(s.shape[0]):
+        q1, q2, q3 = _n3._point(pc, s[j], branch, links)
+        q[j, 0] = q1
+        q[j, 1] = q2
+        q[j, 2] = q3
+        _n3._candidate_functions(
+            _n3.MIN_NORM, q1, q2, q3, q0, limits, links, limit_margin, True, F, dF
+        )
+        FG[j, 0] = F[0]
+        FG[j, 1] = dF[0]
+        for i in range(3):
+            side = np.zeros(2)
+            sideG = np.zeros(2)
+            for k in range(2):
+                e = h if k == 0 else -h
+                _n3._candidate_functions(
+                    _n3.MIN_NORM, q1 + (e if i == 0 else 0.0), q2 + (e if i == 1 else 0.0),
+                    q3 + (e if i == 2 else 0.0), q0, limits, links, limit_margin, True, F, dF,
+                )  # fmt: skip
+                side[k] = F[0]
+                sideG[k] = dF[0]
+            gF[j, i] = (side[0] - side[1]) / (2.0 * h)
+            gG[j, i] = (sideG[0] - sideG[1]) / (2.0 * h)
+
+
+def _min_norm_record(arm, rec, i, pc, s, branch, q0):
+    """Record i of the cell stack at s, as the scan makes it at a halving (_point_trig)."""
+    q1, q2, q3, s2, c2, s3, c3, s23, c23 = _n3._point_trig(pc, s, branch, arm.link_lengths)
+    _n3._record(
+        _n3.MIN_NORM, rec, i, s, q1, q2, q3, (s2, c2, s3, c3, s23, c23), q0, arm.joint_limits,
+        arm.link_lengths, rd.LIMIT_MARGIN,
+    )  # fmt: skip
+
+
+def _min_norm_segments(arm, seed, n_targets):
+    """Segments [sa, sb] of every piece and branch of random targets, about half of them
+    around a root of F = dq . t (where the bounds are needed): widths of a grid cell (1/15)
+    down to 1/240, and some wider."""
+    rng = np.random.default_rng(seed)
+    q0 = q0_for(arm, seed)
+    for target in targets(arm, n_targets, seed=seed):
+        for pc in _pieces(arm, target):
+            for branch in (1.0, -1.0):
+                s = np.linspace(0.0, 1.0, 241)
+                q = np.zeros((len(s), 3))
+                FG = np.zeros((len(s), 2))
+                g = np.zeros((len(s), 3))
+                _min_norm_samples(
+                    pc, s, branch, q0, arm.joint_limits, arm.link_lengths, rd.LIMIT_MARGIN,
+                    1e-6, q, FG, g, g.copy(),
+                )  # fmt: skip
+                roots = s[:-1][np.sign(FG[1:, 0]) != np.sign(FG[:-1, 0])]
+                for _ in range(4):
+                    width = rng.choice([1 / 15, 1 / 30, 1 / 60, 1 / 120, 1 / 240, 0.3])
+                    if len(roots) and rng.uniform() < 0.5:
+                        centre = rng.choice(roots) + rng.uniform(-0.5, 0.5) * width
+                    else:
+                        centre = rng.uniform(0.0, 1.0)
+                    sa = min(max(centre - 0.5 * width, 0.0), 1.0 - width)
+                    yield q0, pc, branch, sa, sa + width
+
+
+@pytest.mark.parametrize("arm_name", list(ARMS))
+def test_min_norm_partials_and_variations_bound_dense_samples(arm_name):
+    # _min_norm_partials (bounds on |dF/dq_i|, |dG/dq_i| of F = dq . t on a segment) against
+    # central differences of _candidate_functions at 101 points of every segment, and
+    # _variations (bounds on the total variation of q_i) against a dense polyline's, on
+    # segments of every piece and branch (those the scan would not classify: q2's atan2 cut
+    # possibly inside, skipped); at least 10^4 points per arm, 4 arms
+    arm = ARMS[arm_name]
+    links, lim = arm.link_lengths, arm.joint_limits
+    LF = np.zeros(15)
+    LG = np.zeros(15)
+    h = 1e-6
+    fd = 1e-7  # the central differences' own error (rounding 1e-16 / h and O(h^2) terms)
+    points = 0
+    tight = []
+    for q0, pc, branch, sa, sb in _min_norm_segments(arm, 31, 36):
+        _n3._lipschitz_constants(_n3.MIN_NORM, q0, lim, links, LF, LG)
+        lip_t2 = LG[_n3._N_FUNCTIONS[_n3.MIN_NORM] - 2]
+        rec = np.zeros((2, _n3._REC))
+        _min_norm_record(arm, rec, 1, pc, sa, branch, q0)  # the left end on top, as the scan
+        _min_norm_record(arm, rec, 0, pc, sb, branch, q0)
+        ends = [rec[r, [_n3._R_Q1, _n3._R_Q2, _n3._R_Q3, _n3._R_C3, _n3._R_T2]] for r in (1, 0)]
+        arc = _n3._arc_bound(*ends[0], *ends[1], links, lip_t2)
+        if abs(rec[1, _n3._R_Q2]) + arc >= np.pi or abs(rec[0, _n3._R_Q2]) + arc >= np.pi:
+            continue
+        bounds = np.array(_n3._min_norm_partials(rec, 1, 0, q0, LF, LG, arc, links))
+        V = np.array(_n3._variations(rec, 1, 0, links, lip_t2))
+        s = np.linspace(sa, sb, 101)
+        q = np.zeros((len(s), 3))
+        FG = np.zeros((len(s), 2))
+        gF = np.zeros((len(s), 3))
+        gG = np.zeros((len(s), 3))
+        _min_norm_samples(pc, s, branch, q0, lim, links, rd.LIMIT_MARGIN, h, q, FG, gF, gG)
+        worst = np.concatenate([np.abs(gF).max(axis=0), np.abs(gG).max(axis=0)])
+        assert np.all(worst <= bounds * (1 + 1e-9) + fd), (arm_name, sa, sb, worst, bounds)
+        tv = np.abs(np.diff(q, axis=0)).sum(axis=0)
+        assert np.all(tv <= V), (arm_name, sa, sb, tv, V)
+        tight.append(np.max(worst[3:]) / np.max(bounds[3:]))
+        points += len(s)
+    assert points >= 10_000
+    # not vacuous: on the typical segment the bound is within a factor 10 of the sampled maximum
+    assert np.median(tight) > 0.1
+
+
+@pytest.mark.parametrize("arm_name", list(ARMS))
+def test_min_norm_second_look_holds_on_dense_samples(arm_name):
+    # what _min_norm_second_look decides, against F and G at 401 points of each segment:
+    # NO_ROOT never where F changes sign, MONOTONE never where G does (F is then monotone)
+    arm = ARMS[arm_name]
+    links, lim = arm.link_lengths, arm.joint_limits
+    LF = np.zeros(15)
+    LG = np.zeros(15)
+    decided = {_n3._NO_ROOT: 0, _n3._MONOTONE: 0, _n3._UNDECIDED: 0}
+    for q0, pc, branch, sa, sb in _min_norm_segments(arm, 32, 36):
+        _n3._lipschitz_constants(_n3.MIN_NORM, q0, lim, links, LF, LG)
+        lip_t2 = LG[_n3._N_FUNCTIONS[_n3.MIN_NORM] - 2]
+        rec = np.zeros((2, _n3._REC))
+        _min_norm_record(arm, rec, 1, pc, sa, branch, q0)
+        _min_norm_record(arm, rec, 0, pc, sb, branch, q0)
+        ends = [rec[r, [_n3._R_Q1, _n3._R_Q2, _n3._R_Q3, _n3._R_C3, _n3._R_T2]] for r in (1, 0)]
+        arc = _n3._arc_bound(*ends[0], *ends[1], links, lip_t2)
+        if abs(rec[1, _n3._R_Q2]) + arc >= np.pi or abs(rec[0, _n3._R_Q2]) + arc >= np.pi:
+            continue
+        state = _n3._min_norm_second_look(rec, 1, 0, q0, LF, LG, arc, links, lip_t2)
+        decided[state] += 1
+        s = np.linspace(sa, sb, 401)
+        q = np.zeros((len(s), 3))
+        FG = np.zeros((len(s), 2))
+        g = np.zeros((len(s), 3))
+        _min_norm_samples(pc, s, branch, q0, lim, links, rd.LIMIT_MARGIN, 1e-6, q, FG, g, g)
+        if state == _n3._NO_ROOT:
+            assert np.all(FG[:, 0] * FG[0, 0] > 0), (arm_name, sa, sb)
+        elif state == _n3._MONOTONE:
+            assert np.all(FG[:, 1] * FG[0, 1] > 0), (arm_name, sa, sb)
+            assert np.all(np.diff(FG[:, 0]) * np.diff(FG[[0, -1], 0]) >= 0), (arm_name, sa, sb)
+    # the tests decide most segments of a grid cell or less, both ways
+    assert decided[_n3._NO_ROOT] > 50 and decided[_n3._MONOTONE] > 50, decided

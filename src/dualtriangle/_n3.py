@@ -66,6 +66,9 @@ _MAX_FUNCTIONS = 15
 #: min-norm uses 4 of the 15 slots; with derivatives, slots _MN_T .. _MN_T + 5 of dF hold t
 #: and Dt, and slots 4-6 of the Lipschitz arrays the constants of t_i and d_i.
 _MN_T = 4
+#: In min-norm's records (:func:`_record`) slots _MN_TRIG .. _MN_TRIG + 3 of dF hold cos q2,
+#: sin q2, cos(q2 + q3), sin(q2 + q3), for the bounds of :func:`_min_norm_partials`.
+_MN_TRIG = 10
 
 #: Lipschitz constants of the "distance" D (the objective, or its square root for min-norm)
 #: with respect to the Euclidean norm of joint space, per objective code.
@@ -1170,6 +1173,11 @@ def _record(obj, rec, i, s, q1, q2, q3, trig, q0, limits, links, limit_margin):
     rec[i, _R_C3] = c3
     # t2: the derivative of dq2 (function 1) for sum-abs and max-abs, stored for min-norm
     rec[i, _R_T2] = rec[i, _R_DF + (_MN_T + 1 if obj == MIN_NORM else 1)]
+    if obj == MIN_NORM:
+        rec[i, _R_DF + _MN_TRIG] = c2
+        rec[i, _R_DF + _MN_TRIG + 1] = s2
+        rec[i, _R_DF + _MN_TRIG + 2] = c23
+        rec[i, _R_DF + _MN_TRIG + 3] = s23
 
 
 @_inlined
@@ -1209,6 +1217,142 @@ def _min_norm_lipschitz(rec, ia, ib, q0, LF, LG, arc):
     g3 = 2.0 * t3 * LF[6] + dq3 * LG[6]
     lip_G = ((0.0 + g1) + g2) + g3
     return min(lip_F + math.sqrt(t_norm2), LF[0]), min(lip_G + math.sqrt(d_norm2), LG[0])
+
+
+# fmt: off
+@_inlined
+def _variations(rec, ia, ib, links, lip_t2):
+    """Upper bounds ``V1, V2, V3`` on the total variations of q1, q2 and q3 on the curve
+    segment between records ia and ib of one piece and branch, where q2's atan2 cut provably
+    does not lie inside (the cell scan's ``cut`` test), for :func:`_min_norm_second_look`.
+
+    Proof (:func:`_arc_bound`'s): q1 and q3 are monotone on a piece, so V1 = |dq1|,
+    V3 = |dq3|; ``q2 = psi2 - branch * beta(|q3|)`` with ``TV(psi2) <= (1 + l1 / d_min) |dq1|``
+    and ``TV(beta) <= l3 (l2 + l3) / d_min^2 |dq3|`` (q2 continuous: no cut), so V2 is at most
+    their sum, and |dq2| where q2 is monotone (t2 keeps its sign over the length bound
+    ``A0 = V1 + V2 + V3``, as :func:`_arc_bound` tests it). Each is enlarged as the arc is, by a
+    relative 1e-9 and an absolute 1e-12 rad, for the rounding of the end values.
+    """
+    l1 = links[0]
+    l2 = links[1]
+    l3 = links[2]
+    v1 = abs(rec[ib, _R_Q1] - rec[ia, _R_Q1])
+    v3 = abs(rec[ib, _R_Q3] - rec[ia, _R_Q3])
+    d2min = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * min(rec[ia, _R_C3], rec[ib, _R_C3])
+    if not d2min > 0.0:
+        return np.inf, np.inf, np.inf
+    v2 = (1.0 + l1 / math.sqrt(d2min)) * v1 + (l3 * (l2 + l3) / d2min) * v3
+    a0 = v1 + v2 + v3
+    t2a = rec[ia, _R_T2]
+    t2b = rec[ib, _R_T2]
+    if t2a * t2b > 0.0 and abs(t2a) + abs(t2b) > lip_t2 * a0 * (1.0 + 1e-9) + 1e-12:
+        v2 = min(v2, abs(rec[ib, _R_Q2] - rec[ia, _R_Q2]))
+    return (v1 * (1.0 + 1e-9) + 1e-12, v2 * (1.0 + 1e-9) + 1e-12,
+            v3 * (1.0 + 1e-9) + 1e-12)
+
+
+@_inlined
+def _block_bound(ya, yb, lip, arc, top):
+    """A bound on |y| on a segment of length <= arc for a block y with end values ya, yb,
+    Lipschitz constant lip and |y| <= top everywhere (see :func:`_local_bounds`)."""
+    return min(0.5 * (abs(ya) + abs(yb) + lip * arc), top)
+
+
+@_inlined
+def _min_norm_partials(rec, ia, ib, q0, LF, LG, arc, links):
+    """Upper bounds on the partial derivatives |dF/dq_i| and |dG/dq_i| (i = 1, 2, 3) of
+    min-norm's function 0, ``F = dq . t``, and of its derivative along the flow
+    ``G = |t|^2 + dq . Dt``, on the segment between records ia and ib (length <= arc):
+    ``PF1, PF2, PF3, PG1, PG2, PG3``.
+
+    Proof. With ``A = l2 l3``, ``B = l1 l3``, ``C = l1 l2`` and the blocks
+    ``a = B cos(q2 + q3)``, ``b = A cos q3``, ``c = C cos q2``, ``e = B sin(q2 + q3)``,
+    ``f = C sin q2``, t and Dt of :func:`_candidate_functions` are ``t1 = A sin q3``,
+    ``t2 = -e - t1``, ``t3 = f + e``, ``d1 = b t3``, ``d2 = -a p - d1`` (``p = t2 + t3 =
+    f - t1``), ``d3 = (c + a) t2 + a t3``. Nothing depends on q1 but dq1, and (from
+    ``da/dq2 = da/dq3 = -e``, ``db/dq3 = -t1``, ``dc/dq2 = -f``, ``dp/dq2 = c``,
+    ``dp/dq3 = -b``, ``de/dq2 = de/dq3 = a``, ``df/dq2 = c``)::
+
+        dt/dq2 = (0, -a, c + a)                        dt/dq3 = (b, -a - b, a)
+        dd1/dq2 = b (c + a)                            dd1/dq3 = a b - t1 t3
+        dd2/dq2 = e p - a c - b (c + a)                dd2/dq3 = e p + t1 t3
+        dd3/dq2 = -f t2 - e p                          dd3/dq3 = -e p - c a - c b - a b
+
+    so ``dF/dq1 = t1``, ``dF/dq2 = t2 - dq2 a + dq3 (c + a)``,
+    ``dF/dq3 = t3 + dq1 b - dq2 (a + b) + dq3 a``, ``dG/dq1 = d1`` and, for i = 2, 3,
+    ``dG/dq_i = 2 t . dt/dq_i + d_i + dq . dDt/dq_i``. Each is bounded by the triangle
+    inequality with every block replaced by a bound of its absolute value on the segment:
+    dq_i, t_i, d_i by :func:`_local_bounds`; a, b, c, e, f, p by ``(|y(a)| + |y(b)| + R arc) / 2``
+    (:func:`_block_bound`) with R = sqrt(2) B for a and e (the gradient of q2 + q3 has norm
+    sqrt 2), A for b, C for c and f, A + C for p, capped by their maxima B, A, C, B, C,
+    A + C. (``tests/test_redundancy_n3.py::test_min_norm_partials_and_variations_bound_dense_
+    samples`` checks the bounds against central differences at dense points of segments.)
+    """
+    l1 = links[0]
+    l2 = links[1]
+    l3 = links[2]
+    A = l2 * l3
+    B = l1 * l3
+    C = l1 * l2
+    rb = math.sqrt(2.0) * B
+    Q1, T1, D1 = _local_bounds(rec, ia, ib, 0, q0[0], LF[4], LG[4], arc)
+    Q2, T2, D2 = _local_bounds(rec, ia, ib, 1, q0[1], LF[5], LG[5], arc)
+    Q3, T3, D3 = _local_bounds(rec, ia, ib, 2, q0[2], LF[6], LG[6], arc)
+    c2a = rec[ia, _R_DF + _MN_TRIG]
+    s2a = rec[ia, _R_DF + _MN_TRIG + 1]
+    c23a = rec[ia, _R_DF + _MN_TRIG + 2]
+    s23a = rec[ia, _R_DF + _MN_TRIG + 3]
+    c2b = rec[ib, _R_DF + _MN_TRIG]
+    s2b = rec[ib, _R_DF + _MN_TRIG + 1]
+    c23b = rec[ib, _R_DF + _MN_TRIG + 2]
+    s23b = rec[ib, _R_DF + _MN_TRIG + 3]
+    a = _block_bound(B * c23a, B * c23b, rb, arc, B)
+    b = _block_bound(A * rec[ia, _R_C3], A * rec[ib, _R_C3], A, arc, A)
+    c = _block_bound(C * c2a, C * c2b, C, arc, C)
+    e = _block_bound(B * s23a, B * s23b, rb, arc, B)
+    f = _block_bound(C * s2a, C * s2b, C, arc, C)
+    p = _block_bound(rec[ia, _R_DF + _MN_T + 1] + rec[ia, _R_DF + _MN_T + 2],
+                     rec[ib, _R_DF + _MN_T + 1] + rec[ib, _R_DF + _MN_T + 2], A + C, arc, A + C)
+    PF1 = T1
+    PF2 = T2 + Q2 * a + Q3 * (c + a)
+    PF3 = T3 + Q1 * b + Q2 * (a + b) + Q3 * a
+    PG1 = D1
+    PG2 = (2.0 * (T2 * a + T3 * (c + a)) + D2 + Q1 * (b * (c + a))
+           + Q2 * (e * p + a * c + b * (c + a)) + Q3 * (f * T2 + e * p))
+    PG3 = (2.0 * (T1 * b + T2 * (a + b) + T3 * a) + D3 + Q1 * (a * b + T1 * T3)
+           + Q2 * (e * p + T1 * T3) + Q3 * (e * p + c * a + c * b + a * b))
+    return PF1, PF2, PF3, PG1, PG2, PG3
+
+
+@_inlined
+def _min_norm_second_look(rec, ia, ib, q0, LF, LG, arc, links, lip_t2):
+    """NO_ROOT, MONOTONE or UNDECIDED for min-norm's function 0 (``dq . t``) on the segment
+    between records ia and ib (length <= arc; q2's atan2 cut not inside), where the Lipschitz
+    bounds of :func:`_classify` could not decide: the same two tests with the variation of F
+    and of G bounded per joint, by the partial derivatives of :func:`_min_norm_partials` times
+    the total variations of :func:`_variations`.
+
+    Proof. For a C^1 function H of q, points x, y of a curve segment and P_i >= |dH/dq_i| on
+    it, ``|H(x) - H(y)| <= sum_i P_i V_i(x, y)`` (H(x) - H(y) is the integral of
+    ``grad H . dq`` along the curve; V_i(x, y) the total variation of q_i between x and y). A
+    root x of H inside the segment would give ``|H(a)| + |H(b)| <= sum_i P_i (V_i(a, x) +
+    V_i(x, b)) = sum_i P_i V_i(a, b)`` (total variation is additive), so ``H(a) H(b) > 0`` and
+    ``|H(a)| + |H(b)| > sum_i P_i V_i`` exclude a root: for H = F the function has no root
+    (NO_ROOT), for H = G it is strictly monotone along the flow, at most one root (MONOTONE),
+    as in :func:`_classify`. A cell either test cannot decide is still halved.
+    """
+    V1, V2, V3 = _variations(rec, ia, ib, links, lip_t2)
+    PF1, PF2, PF3, PG1, PG2, PG3 = _min_norm_partials(rec, ia, ib, q0, LF, LG, arc, links)
+    Fa = rec[ia, _R_F]
+    Fb = rec[ib, _R_F]
+    if Fa * Fb > 0.0 and abs(Fa) + abs(Fb) > (PF1 * V1 + PF2 * V2) + PF3 * V3:
+        return _NO_ROOT
+    Ga = rec[ia, _R_DF]
+    Gb = rec[ib, _R_DF]
+    if Ga * Gb > 0.0 and abs(Ga) + abs(Gb) > (PG1 * V1 + PG2 * V2) + PG3 * V3:
+        return _MONOTONE
+    return _UNDECIDED
+# fmt: on
 
 
 @_inlined
@@ -1353,6 +1497,9 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                                 rec[ib, _R_DF + k], lip_F0 if k == 0 else LF[k],
                                 lip_G0 if k == 0 else LG[k], arc,
                                 _smooth(rec[ia, _R_Q1 + i], rec[ib, _R_Q1 + i], k, nf))
+                            if state == _UNDECIDED and k == 0 and obj == MIN_NORM:
+                                state = _min_norm_second_look(rec, ia, ib, q0, LF, LG, arc,
+                                                              links, lip_t2)
                             fs[_F_STATE, k] = state
                             if state == _UNDECIDED:
                                 undecided = True
@@ -1380,6 +1527,9 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                                 rec[ib, _R_DF + k], lip_F0 if k == 0 else LF[k],
                                 lip_G0 if k == 0 else LG[k], arc,
                                 _smooth(rec[ia, _R_Q1 + i], rec[ib, _R_Q1 + i], k, nf))
+                            if state == _UNDECIDED and k == 0 and obj == MIN_NORM:
+                                state = _min_norm_second_look(rec, ia, ib, q0, LF, LG, arc,
+                                                              links, lip_t2)
                         else:
                             state = int(fs[_F_STATE, k])
                         if state == _NO_ROOT:
