@@ -656,7 +656,7 @@ def test_min_norm_partials_and_variations_bound_dense_samples(arm_name):
         if abs(rec[1, _n3._R_Q2]) + arc >= np.pi or abs(rec[0, _n3._R_Q2]) + arc >= np.pi:
             continue
         bounds = np.array(_n3._min_norm_partials(rec, 1, 0, q0, LF, LG, arc, links))
-        V = np.array(_n3._variations(rec, 1, 0, links, lip_t2))
+        V = np.array(_n3._variations(*ends[0], *ends[1], links, lip_t2))
         s = np.linspace(sa, sb, 101)
         q = np.zeros((len(s), 3))
         FG = np.zeros((len(s), 2))

@@ -1221,32 +1221,30 @@ def _min_norm_lipschitz(rec, ia, ib, q0, LF, LG, arc):
 
 # fmt: off
 @_inlined
-def _variations(rec, ia, ib, links, lip_t2):
+def _variations(q1a, q2a, q3a, c3a, t2a, q1b, q2b, q3b, c3b, t2b, links, lip_t2):
     """Upper bounds ``V1, V2, V3`` on the total variations of q1, q2 and q3 on the curve
-    segment between records ia and ib of one piece and branch, where q2's atan2 cut provably
-    does not lie inside (the cell scan's ``cut`` test), for :func:`_min_norm_second_look`.
+    segment between two points a, b of one piece and branch (q, cos q3 and t2 at both, as
+    :func:`_arc_bound` takes them), where q2's atan2 cut provably does not lie inside (the cell
+    scan's ``cut`` test), for :func:`_min_norm_second_look`.
 
     Proof (:func:`_arc_bound`'s): q1 and q3 are monotone on a piece, so V1 = |dq1|,
     V3 = |dq3|; ``q2 = psi2 - branch * beta(|q3|)`` with ``TV(psi2) <= (1 + l1 / d_min) |dq1|``
     and ``TV(beta) <= l3 (l2 + l3) / d_min^2 |dq3|`` (q2 continuous: no cut), so V2 is at most
     their sum, and |dq2| where q2 is monotone (t2 keeps its sign over the length bound
     ``A0 = V1 + V2 + V3``, as :func:`_arc_bound` tests it). Each is enlarged as the arc is, by a
-    relative 1e-9 and an absolute 1e-12 rad, for the rounding of the end values.
+    relative 1e-9 and an absolute 1e-12 rad, for the rounding of the end values. Where
+    d_min^2 <= 0 (l2 = l3, folded) V2 is inf or NaN, and every test against it fails.
     """
     l1 = links[0]
     l2 = links[1]
     l3 = links[2]
-    v1 = abs(rec[ib, _R_Q1] - rec[ia, _R_Q1])
-    v3 = abs(rec[ib, _R_Q3] - rec[ia, _R_Q3])
-    d2min = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * min(rec[ia, _R_C3], rec[ib, _R_C3])
-    if not d2min > 0.0:
-        return np.inf, np.inf, np.inf
+    v1 = abs(q1b - q1a)
+    v3 = abs(q3b - q3a)
+    d2min = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * min(c3a, c3b)
     v2 = (1.0 + l1 / math.sqrt(d2min)) * v1 + (l3 * (l2 + l3) / d2min) * v3
     a0 = v1 + v2 + v3
-    t2a = rec[ia, _R_T2]
-    t2b = rec[ib, _R_T2]
     if t2a * t2b > 0.0 and abs(t2a) + abs(t2b) > lip_t2 * a0 * (1.0 + 1e-9) + 1e-12:
-        v2 = min(v2, abs(rec[ib, _R_Q2] - rec[ia, _R_Q2]))
+        v2 = min(v2, abs(q2b - q2a))
     return (v1 * (1.0 + 1e-9) + 1e-12, v2 * (1.0 + 1e-9) + 1e-12,
             v3 * (1.0 + 1e-9) + 1e-12)
 
@@ -1341,14 +1339,20 @@ def _min_norm_second_look(rec, ia, ib, q0, LF, LG, arc, links, lip_t2):
     (NO_ROOT), for H = G it is strictly monotone along the flow, at most one root (MONOTONE),
     as in :func:`_classify`. A cell either test cannot decide is still halved.
     """
-    V1, V2, V3 = _variations(rec, ia, ib, links, lip_t2)
-    PF1, PF2, PF3, PG1, PG2, PG3 = _min_norm_partials(rec, ia, ib, q0, LF, LG, arc, links)
+    # every array read first, without a branch in between (numba's reference counts of the
+    # arrays, atomic operations, are then paired in one block and pruned)
     Fa = rec[ia, _R_F]
     Fb = rec[ib, _R_F]
-    if Fa * Fb > 0.0 and abs(Fa) + abs(Fb) > (PF1 * V1 + PF2 * V2) + PF3 * V3:
-        return _NO_ROOT
     Ga = rec[ia, _R_DF]
     Gb = rec[ib, _R_DF]
+    PF1, PF2, PF3, PG1, PG2, PG3 = _min_norm_partials(rec, ia, ib, q0, LF, LG, arc, links)
+    V1, V2, V3 = _variations(
+        rec[ia, _R_Q1], rec[ia, _R_Q2], rec[ia, _R_Q3], rec[ia, _R_C3], rec[ia, _R_T2],
+        rec[ib, _R_Q1], rec[ib, _R_Q2], rec[ib, _R_Q3], rec[ib, _R_C3], rec[ib, _R_T2], links,
+        lip_t2,
+    )  # fmt: skip
+    if Fa * Fb > 0.0 and abs(Fa) + abs(Fb) > (PF1 * V1 + PF2 * V2) + PF3 * V3:
+        return _NO_ROOT
     if Ga * Gb > 0.0 and abs(Ga) + abs(Gb) > (PG1 * V1 + PG2 * V2) + PG3 * V3:
         return _MONOTONE
     return _UNDECIDED
@@ -1701,6 +1705,17 @@ def _endpoint_error(tx, ty, links, base_offset, q, ep):
     return math.hypot(ep[0] - tx, ep[1] - ty)
 
 
+@kernel
+def _triples(q0, links, limits):
+    """q0, the link lengths and the joint limits (arrays of 3) as tuples of 3 floats, which the
+    per-target kernels take: a tuple is passed by value, while every array argument of a
+    compiled kernel costs numba's reference counts (atomic operations) at each call, about 20
+    kernel calls with 3 such arrays each per target. Indexing gives the same values, so the
+    same bits."""
+    return ((q0[0], q0[1], q0[2]), (links[0], links[1], links[2]),
+            (limits[0], limits[1], limits[2]))  # fmt: skip
+
+
 # fmt: off
 @kernel
 def solve_one(tx, ty, obj, q0, s_grid, links, limits, base_offset, length_scale, limit_margin,
@@ -1710,9 +1725,11 @@ def solve_one(tx, ty, obj, q0, s_grid, links, limits, base_offset, length_scale,
     All NaN when no admissible point of the solution curve exists.
     """
     pieces, grid, fs, rec, lips, cand = _new_scratch(s_grid.shape[0])
-    f = _solve_target(tx, ty, obj, q0, s_grid, _sin2_grid(s_grid), links, limits, base_offset,
-                      length_scale, limit_margin, pieces, grid, fs, rec, lips, cand, out_q)
-    return f, _endpoint_error(tx, ty, links, base_offset, out_q, out_ep)
+    q0t, linkst, limitst = _triples(q0, links, limits)
+    f = _solve_target(tx, ty, obj, q0t, s_grid, _sin2_grid(s_grid), linkst, limitst,
+                      base_offset, length_scale, limit_margin, pieces, grid, fs, rec, lips, cand,
+                      out_q)
+    return f, _endpoint_error(tx, ty, linkst, base_offset, out_q, out_ep)
 
 
 #: Targets per chunk of the batch kernel (each chunk allocates its scratch once).
@@ -1729,12 +1746,13 @@ def solve_batch(T, obj, q0, s_grid, links, limits, base_offset, length_scale, li
     N = T.shape[0]
     nchunks = (N + _CHUNK - 1) // _CHUNK
     m_grid = _sin2_grid(s_grid)
+    q0t, linkst, limitst = _triples(q0, links, limits)
     for c in prange(nchunks):
         pieces, grid, fs, rec, lips, cand = _new_scratch(s_grid.shape[0])
         for i in range(c * _CHUNK, min(N, (c + 1) * _CHUNK)):
-            f_out[i] = _solve_target(T[i, 0], T[i, 1], obj, q0, s_grid, m_grid, links, limits,
-                                     base_offset, length_scale, limit_margin, pieces, grid, fs,
-                                     rec, lips, cand, q_out[i])
-            err_out[i] = _endpoint_error(T[i, 0], T[i, 1], links, base_offset, q_out[i],
+            f_out[i] = _solve_target(T[i, 0], T[i, 1], obj, q0t, s_grid, m_grid, linkst,
+                                     limitst, base_offset, length_scale, limit_margin, pieces,
+                                     grid, fs, rec, lips, cand, q_out[i])
+            err_out[i] = _endpoint_error(T[i, 0], T[i, 1], linkst, base_offset, q_out[i],
                                          ep_out[i])
 # fmt: on
