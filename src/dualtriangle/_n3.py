@@ -105,7 +105,9 @@ _G_Q1, _G_Q2P, _G_Q2M, _G_Q3P, _G_FP, _G_FM, _G_DP, _G_DM, _G_C3, _G_T2P, _G_T2M
 _G_S3, _G_C2P, _G_S2P, _G_C2M, _G_S2M = range(11, 16)
 # (and P's factors a, b, c, d and |P|, between the passes of :func:`_grid_values`)
 _G_A, _G_B, _G_C, _G_D, _G_NORM = range(16, 21)
-_GRID_ROWS = 21
+# (and d^2 = |T - P2|^2 and the factors l1 / d, l3 (l2 + l3) / d^2 of :func:`_arc_bound`)
+_G_D2, _G_F1, _G_F3 = range(21, 24)
+_GRID_ROWS = 24
 # Records of the cell stack (:func:`_record`): s, q, D, then the candidate functions and
 # their derivatives along the flow.
 _R_S, _R_Q1, _R_Q2, _R_Q3, _R_D, _R_C3, _R_T2 = range(7)
@@ -910,6 +912,11 @@ def _grid_values(obj, pieces, npieces, m_grid, q0, limits, links, grid):
         for j in range(G):
             e = length * m_grid[j] * sigma + estart
             q1, C3, S3, a, b, c, d = _factors_at(e, cuf, suf, K, wf, R, q1f, l1, l2, l3, True)
+            # :func:`_arc_bound`'s d^2 and factors at the point (its operations)
+            d2 = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * C3
+            g[_G_D2, j] = d2
+            g[_G_F1, j] = l1 / math.sqrt(d2)
+            g[_G_F3, j] = l3 * (l2 + l3) / d2
             g[_G_Q1, j] = q1
             g[_G_C3, j] = C3
             g[_G_S3, j] = S3
@@ -1112,7 +1119,18 @@ def _arc_bound(q1a, q2a, q3a, c3a, t2a, q1b, q2b, q3b, c3b, t2b, links, lip_t2):
     d2min = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * min(c3a, c3b)
     if not d2min > 0.0:
         return np.inf
-    arc = (2.0 + l1 / math.sqrt(d2min)) * dq1 + (1.0 + l3 * (l2 + l3) / d2min) * dq3
+    return _arc_with(dq1, dq3, l1 / math.sqrt(d2min), l3 * (l2 + l3) / d2min, q2a, q2b, t2a,
+                     t2b, lip_t2)
+
+
+@_inlined
+def _arc_with(dq1, dq3, f1, f3, q2a, q2b, t2a, t2b, lip_t2):
+    """:func:`_arc_bound` from |dq1|, |dq3| and its factors ``f1 = l1 / d_min``,
+    ``f3 = l3 (l2 + l3) / d_min^2`` (the same operations). The grid takes the factors from
+    its points: d^2 is a non-decreasing function of cos q3 and both factors decreasing
+    functions of d^2, each operation correctly rounded, so the larger factor of the two ends
+    is bit for bit the factor at ``d_min^2`` (:func:`_scan_cells`)."""
+    arc = (2.0 + f1) * dq1 + (1.0 + f3) * dq3
     if (abs(q2a) + arc < math.pi and abs(q2b) + arc < math.pi and t2a * t2b > 0.0
             and abs(t2a) + abs(t2b) > lip_t2 * arc * (1.0 + 1e-9) + 1e-12):
         arc = min(arc, dq1 + abs(q2b - q2a) + dq3)
@@ -1133,6 +1151,21 @@ def _drop_cell(obj, q1a, q2a, q3a, c3a, t2a, Da, q1b, q2b, q3b, c3b, t2b, Db, li
     ``D >= (Da + Db - lip arc) / 2``, unless q2's cut (a jump of dq2) may lie inside.
     """
     arc = _arc_bound(q1a, q2a, q3a, c3a, t2a, q1b, q2b, q3b, c3b, t2b, links, lip_t2)
+    return _drop_with(obj, arc, q2a, q2b, Da, Db, limits, limit_margin, _drop_level(obj, vbest))
+
+
+@_inlined
+def _drop_level(obj, vbest):
+    """The D level above which :func:`_drop_cell` drops a cell, for the best value ``vbest``:
+    D of ``vbest`` (its square root for min-norm) and the tie tolerance."""
+    U = math.sqrt(vbest) if obj == MIN_NORM else vbest
+    return U + TIE_REL * (1.0 + U)
+
+
+@_inlined
+def _drop_with(obj, arc, q2a, q2b, Da, Db, limits, limit_margin, Ut):
+    """:func:`_drop_cell` from the segment's length bound ``arc`` and the level ``Ut`` of
+    :func:`_drop_level` (the same operations)."""
     L2 = limits[1]
     if not abs(q2a) < L2 and not abs(q2b) < L2:
         La = abs(q2a) - (L2 - limit_margin)
@@ -1141,8 +1174,6 @@ def _drop_cell(obj, q1a, q2a, q3a, c3a, t2a, Da, q1b, q2b, q3b, c3b, t2b, Db, li
             return True
     if abs(q2a) + arc >= math.pi or abs(q2b) + arc >= math.pi:
         return False
-    U = math.sqrt(vbest) if obj == MIN_NORM else vbest
-    Ut = U + TIE_REL * (1.0 + U)
     return (Da + Db) * 0.5 - 0.5 * _LIPSCHITZ[obj] * arc > Ut
 # fmt: on
 
@@ -1409,6 +1440,8 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
     vbest = np.inf
     _lipschitz_constants(obj, q0, limits, links, LF, LG)
     lip_t2 = LG[nf - 2]  # |q2| - L2 has G = sign(q2) t2: the Lipschitz constant of t2
+    vb_level = np.nan  # the best value whose level of _drop_level is ``level``
+    level = np.nan
     for p in range(npieces):
         pc = pieces[p]
         g = grid[p]
@@ -1438,12 +1471,23 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                 if not ok13a and not ok13b:
                     continue
                 # the grid cell is first tested from the grid's values (most cells are
-                # dropped there, before their records are made)
-                if _drop_cell(obj, g[_G_Q1, j], g[row_q2, j], bsign * g[_G_Q3P, j],
-                              g[_G_C3, j], g[row_t2, j], g[row_D, j], g[_G_Q1, j + 1],
-                              g[row_q2, j + 1], bsign * g[_G_Q3P, j + 1], g[_G_C3, j + 1],
-                              g[row_t2, j + 1], g[row_D, j + 1], links, limits, limit_margin,
-                              lip_t2, min(vgrid, vbest)):
+                # dropped there, before their records are made): _drop_cell with the arc
+                # bound's factors of the grid points (the same bits, see _arc_with) and the
+                # level of the best value computed when it changes
+                vb = min(vgrid, vbest)
+                if vb != vb_level:
+                    vb_level = vb
+                    level = _drop_level(obj, vb)
+                if min(g[_G_D2, j], g[_G_D2, j + 1]) > 0.0:
+                    arc = _arc_with(abs(g[_G_Q1, j + 1] - g[_G_Q1, j]),
+                                    abs(bsign * g[_G_Q3P, j + 1] - bsign * g[_G_Q3P, j]),
+                                    max(g[_G_F1, j], g[_G_F1, j + 1]),
+                                    max(g[_G_F3, j], g[_G_F3, j + 1]), g[row_q2, j],
+                                    g[row_q2, j + 1], g[row_t2, j], g[row_t2, j + 1], lip_t2)
+                else:
+                    arc = np.inf
+                if _drop_with(obj, arc, g[row_q2, j], g[row_q2, j + 1], g[row_D, j],
+                              g[row_D, j + 1], limits, limit_margin, level):
                     continue
                 # the cell's ends on a stack of records, left end on top; a halving inserts
                 # the midpoint below the top. The bottom record is never overwritten: after a
