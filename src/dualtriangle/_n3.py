@@ -27,9 +27,11 @@ docs/conventions.md, "Solver guarantees"):
    limit throughout (also where q1 or q3, monotone on a piece, are beyond theirs at both
    ends). In a kept cell every function is shown to have no root or to be monotone
    (:func:`_classify`), so that a sign change brackets its only root; a cell the bounds cannot
-   decide is halved. Past the halving limit the first wave's rule decides (:func:`_brackets`):
-   a function with the same sign at both ends whose derivative turns towards zero has its
-   extremum located (ITP on the derivative) and, where it changes sign there, two brackets.
+   decide is halved (for min-norm's dq . t after a second look with per-joint bounds,
+   :func:`_min_norm_second_look`). Past the halving limit the first wave's rule decides
+   (:func:`_brackets`): a function with the same sign at both ends whose derivative turns
+   towards zero has its extremum located (ITP on the derivative) and, where it changes sign
+   there, two brackets.
 4. **Refinement** (:func:`_itp`): scalar ITP (Oliveira & Takahashi 2021) to the resolution of
    s; both ends of every refined bracket and the admissible grid points within the tie
    tolerance of V are the candidates.
