@@ -27,9 +27,11 @@ docs/conventions.md, "Solver guarantees"):
    limit throughout (also where q1 or q3, monotone on a piece, are beyond theirs at both
    ends). In a kept cell every function is shown to have no root or to be monotone
    (:func:`_classify`), so that a sign change brackets its only root; a cell the bounds cannot
-   decide is halved. Past the halving limit the first wave's rule decides (:func:`_brackets`):
-   a function with the same sign at both ends whose derivative turns towards zero has its
-   extremum located (ITP on the derivative) and, where it changes sign there, two brackets.
+   decide is halved (for min-norm's dq . t after a second look with per-joint bounds,
+   :func:`_min_norm_second_look`). Past the halving limit the first wave's rule decides
+   (:func:`_brackets`): a function with the same sign at both ends whose derivative turns
+   towards zero has its extremum located (ITP on the derivative) and, where it changes sign
+   there, two brackets.
 4. **Refinement** (:func:`_itp`): scalar ITP (Oliveira & Takahashi 2021) to the resolution of
    s; both ends of every refined bracket and the admissible grid points within the tie
    tolerance of V are the candidates.
@@ -66,6 +68,9 @@ _MAX_FUNCTIONS = 15
 #: min-norm uses 4 of the 15 slots; with derivatives, slots _MN_T .. _MN_T + 5 of dF hold t
 #: and Dt, and slots 4-6 of the Lipschitz arrays the constants of t_i and d_i.
 _MN_T = 4
+#: In min-norm's records (:func:`_record`) slots _MN_TRIG .. _MN_TRIG + 3 of dF hold cos q2,
+#: sin q2, cos(q2 + q3), sin(q2 + q3), for the bounds of :func:`_min_norm_partials`.
+_MN_TRIG = 10
 
 #: Lipschitz constants of the "distance" D (the objective, or its square root for min-norm)
 #: with respect to the Euclidean norm of joint space, per objective code.
@@ -102,7 +107,9 @@ _G_Q1, _G_Q2P, _G_Q2M, _G_Q3P, _G_FP, _G_FM, _G_DP, _G_DM, _G_C3, _G_T2P, _G_T2M
 _G_S3, _G_C2P, _G_S2P, _G_C2M, _G_S2M = range(11, 16)
 # (and P's factors a, b, c, d and |P|, between the passes of :func:`_grid_values`)
 _G_A, _G_B, _G_C, _G_D, _G_NORM = range(16, 21)
-_GRID_ROWS = 21
+# (and d^2 = |T - P2|^2 and the factors l1 / d, l3 (l2 + l3) / d^2 of :func:`_arc_bound`)
+_G_D2, _G_F1, _G_F3 = range(21, 24)
+_GRID_ROWS = 24
 # Records of the cell stack (:func:`_record`): s, q, D, then the candidate functions and
 # their derivatives along the flow.
 _R_S, _R_Q1, _R_Q2, _R_Q3, _R_D, _R_C3, _R_T2 = range(7)
@@ -907,6 +914,11 @@ def _grid_values(obj, pieces, npieces, m_grid, q0, limits, links, grid):
         for j in range(G):
             e = length * m_grid[j] * sigma + estart
             q1, C3, S3, a, b, c, d = _factors_at(e, cuf, suf, K, wf, R, q1f, l1, l2, l3, True)
+            # :func:`_arc_bound`'s d^2 and factors at the point (its operations)
+            d2 = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * C3
+            g[_G_D2, j] = d2
+            g[_G_F1, j] = l1 / math.sqrt(d2)
+            g[_G_F3, j] = l3 * (l2 + l3) / d2
             g[_G_Q1, j] = q1
             g[_G_C3, j] = C3
             g[_G_S3, j] = S3
@@ -1109,7 +1121,18 @@ def _arc_bound(q1a, q2a, q3a, c3a, t2a, q1b, q2b, q3b, c3b, t2b, links, lip_t2):
     d2min = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * min(c3a, c3b)
     if not d2min > 0.0:
         return np.inf
-    arc = (2.0 + l1 / math.sqrt(d2min)) * dq1 + (1.0 + l3 * (l2 + l3) / d2min) * dq3
+    return _arc_with(dq1, dq3, l1 / math.sqrt(d2min), l3 * (l2 + l3) / d2min, q2a, q2b, t2a,
+                     t2b, lip_t2)
+
+
+@_inlined
+def _arc_with(dq1, dq3, f1, f3, q2a, q2b, t2a, t2b, lip_t2):
+    """:func:`_arc_bound` from |dq1|, |dq3| and its factors ``f1 = l1 / d_min``,
+    ``f3 = l3 (l2 + l3) / d_min^2`` (the same operations). The grid takes the factors from
+    its points: d^2 is a non-decreasing function of cos q3 and both factors decreasing
+    functions of d^2, each operation correctly rounded, so the larger factor of the two ends
+    is bit for bit the factor at ``d_min^2`` (:func:`_scan_cells`)."""
+    arc = (2.0 + f1) * dq1 + (1.0 + f3) * dq3
     if (abs(q2a) + arc < math.pi and abs(q2b) + arc < math.pi and t2a * t2b > 0.0
             and abs(t2a) + abs(t2b) > lip_t2 * arc * (1.0 + 1e-9) + 1e-12):
         arc = min(arc, dq1 + abs(q2b - q2a) + dq3)
@@ -1130,6 +1153,21 @@ def _drop_cell(obj, q1a, q2a, q3a, c3a, t2a, Da, q1b, q2b, q3b, c3b, t2b, Db, li
     ``D >= (Da + Db - lip arc) / 2``, unless q2's cut (a jump of dq2) may lie inside.
     """
     arc = _arc_bound(q1a, q2a, q3a, c3a, t2a, q1b, q2b, q3b, c3b, t2b, links, lip_t2)
+    return _drop_with(obj, arc, q2a, q2b, Da, Db, limits, limit_margin, _drop_level(obj, vbest))
+
+
+@_inlined
+def _drop_level(obj, vbest):
+    """The D level above which :func:`_drop_cell` drops a cell, for the best value ``vbest``:
+    D of ``vbest`` (its square root for min-norm) and the tie tolerance."""
+    U = math.sqrt(vbest) if obj == MIN_NORM else vbest
+    return U + TIE_REL * (1.0 + U)
+
+
+@_inlined
+def _drop_with(obj, arc, q2a, q2b, Da, Db, limits, limit_margin, Ut):
+    """:func:`_drop_cell` from the segment's length bound ``arc`` and the level ``Ut`` of
+    :func:`_drop_level` (the same operations)."""
     L2 = limits[1]
     if not abs(q2a) < L2 and not abs(q2b) < L2:
         La = abs(q2a) - (L2 - limit_margin)
@@ -1138,8 +1176,6 @@ def _drop_cell(obj, q1a, q2a, q3a, c3a, t2a, Da, q1b, q2b, q3b, c3b, t2b, Db, li
             return True
     if abs(q2a) + arc >= math.pi or abs(q2b) + arc >= math.pi:
         return False
-    U = math.sqrt(vbest) if obj == MIN_NORM else vbest
-    Ut = U + TIE_REL * (1.0 + U)
     return (Da + Db) * 0.5 - 0.5 * _LIPSCHITZ[obj] * arc > Ut
 # fmt: on
 
@@ -1170,6 +1206,11 @@ def _record(obj, rec, i, s, q1, q2, q3, trig, q0, limits, links, limit_margin):
     rec[i, _R_C3] = c3
     # t2: the derivative of dq2 (function 1) for sum-abs and max-abs, stored for min-norm
     rec[i, _R_T2] = rec[i, _R_DF + (_MN_T + 1 if obj == MIN_NORM else 1)]
+    if obj == MIN_NORM:
+        rec[i, _R_DF + _MN_TRIG] = c2
+        rec[i, _R_DF + _MN_TRIG + 1] = s2
+        rec[i, _R_DF + _MN_TRIG + 2] = c23
+        rec[i, _R_DF + _MN_TRIG + 3] = s23
 
 
 @_inlined
@@ -1209,6 +1250,146 @@ def _min_norm_lipschitz(rec, ia, ib, q0, LF, LG, arc):
     g3 = 2.0 * t3 * LF[6] + dq3 * LG[6]
     lip_G = ((0.0 + g1) + g2) + g3
     return min(lip_F + math.sqrt(t_norm2), LF[0]), min(lip_G + math.sqrt(d_norm2), LG[0])
+
+
+# fmt: off
+@_inlined
+def _variations(q1a, q2a, q3a, c3a, t2a, q1b, q2b, q3b, c3b, t2b, links, lip_t2):
+    """Upper bounds ``V1, V2, V3`` on the total variations of q1, q2 and q3 on the curve
+    segment between two points a, b of one piece and branch (q, cos q3 and t2 at both, as
+    :func:`_arc_bound` takes them), where q2's atan2 cut provably does not lie inside (the cell
+    scan's ``cut`` test), for :func:`_min_norm_second_look`.
+
+    Proof (:func:`_arc_bound`'s): q1 and q3 are monotone on a piece, so V1 = |dq1|,
+    V3 = |dq3|; ``q2 = psi2 - branch * beta(|q3|)`` with ``TV(psi2) <= (1 + l1 / d_min) |dq1|``
+    and ``TV(beta) <= l3 (l2 + l3) / d_min^2 |dq3|`` (q2 continuous: no cut), so V2 is at most
+    their sum, and |dq2| where q2 is monotone (t2 keeps its sign over the length bound
+    ``A0 = V1 + V2 + V3``, as :func:`_arc_bound` tests it). Each is enlarged as the arc is, by a
+    relative 1e-9 and an absolute 1e-12 rad, for the rounding of the end values. Where
+    d_min^2 <= 0 (l2 = l3, folded) V2 is inf or NaN, and every test against it fails.
+    """
+    l1 = links[0]
+    l2 = links[1]
+    l3 = links[2]
+    v1 = abs(q1b - q1a)
+    v3 = abs(q3b - q3a)
+    d2min = l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * min(c3a, c3b)
+    v2 = (1.0 + l1 / math.sqrt(d2min)) * v1 + (l3 * (l2 + l3) / d2min) * v3
+    a0 = v1 + v2 + v3
+    if t2a * t2b > 0.0 and abs(t2a) + abs(t2b) > lip_t2 * a0 * (1.0 + 1e-9) + 1e-12:
+        v2 = min(v2, abs(q2b - q2a))
+    return (v1 * (1.0 + 1e-9) + 1e-12, v2 * (1.0 + 1e-9) + 1e-12,
+            v3 * (1.0 + 1e-9) + 1e-12)
+
+
+@_inlined
+def _block_bound(ya, yb, lip, arc, top):
+    """A bound on |y| on a segment of length <= arc for a block y with end values ya, yb,
+    Lipschitz constant lip and |y| <= top everywhere (see :func:`_local_bounds`)."""
+    return min(0.5 * (abs(ya) + abs(yb) + lip * arc), top)
+
+
+@_inlined
+def _min_norm_partials(rec, ia, ib, q0, LF, LG, arc, links):
+    """Upper bounds on the partial derivatives |dF/dq_i| and |dG/dq_i| (i = 1, 2, 3) of
+    min-norm's function 0, ``F = dq . t``, and of its derivative along the flow
+    ``G = |t|^2 + dq . Dt``, on the segment between records ia and ib (length <= arc):
+    ``PF1, PF2, PF3, PG1, PG2, PG3``.
+
+    Proof. With ``A = l2 l3``, ``B = l1 l3``, ``C = l1 l2`` and the blocks
+    ``a = B cos(q2 + q3)``, ``b = A cos q3``, ``c = C cos q2``, ``e = B sin(q2 + q3)``,
+    ``f = C sin q2``, t and Dt of :func:`_candidate_functions` are ``t1 = A sin q3``,
+    ``t2 = -e - t1``, ``t3 = f + e``, ``d1 = b t3``, ``d2 = -a p - d1`` (``p = t2 + t3 =
+    f - t1``), ``d3 = (c + a) t2 + a t3``. Nothing depends on q1 but dq1, and (from
+    ``da/dq2 = da/dq3 = -e``, ``db/dq3 = -t1``, ``dc/dq2 = -f``, ``dp/dq2 = c``,
+    ``dp/dq3 = -b``, ``de/dq2 = de/dq3 = a``, ``df/dq2 = c``)::
+
+        dt/dq2 = (0, -a, c + a)                        dt/dq3 = (b, -a - b, a)
+        dd1/dq2 = b (c + a)                            dd1/dq3 = a b - t1 t3
+        dd2/dq2 = e p - a c - b (c + a)                dd2/dq3 = e p + t1 t3
+        dd3/dq2 = -f t2 - e p                          dd3/dq3 = -e p - c a - c b - a b
+
+    so ``dF/dq1 = t1``, ``dF/dq2 = t2 - dq2 a + dq3 (c + a)``,
+    ``dF/dq3 = t3 + dq1 b - dq2 (a + b) + dq3 a``, ``dG/dq1 = d1`` and, for i = 2, 3,
+    ``dG/dq_i = 2 t . dt/dq_i + d_i + dq . dDt/dq_i``. Each is bounded by the triangle
+    inequality with every block replaced by a bound of its absolute value on the segment:
+    dq_i, t_i, d_i by :func:`_local_bounds`; a, b, c, e, f, p by ``(|y(a)| + |y(b)| + R arc) / 2``
+    (:func:`_block_bound`) with R = sqrt(2) B for a and e (the gradient of q2 + q3 has norm
+    sqrt 2), A for b, C for c and f, A + C for p, capped by their maxima B, A, C, B, C,
+    A + C. (``tests/test_redundancy_n3.py::test_min_norm_partials_and_variations_bound_dense_
+    samples`` checks the bounds against central differences at dense points of segments.)
+    """
+    l1 = links[0]
+    l2 = links[1]
+    l3 = links[2]
+    A = l2 * l3
+    B = l1 * l3
+    C = l1 * l2
+    rb = math.sqrt(2.0) * B
+    Q1, T1, D1 = _local_bounds(rec, ia, ib, 0, q0[0], LF[4], LG[4], arc)
+    Q2, T2, D2 = _local_bounds(rec, ia, ib, 1, q0[1], LF[5], LG[5], arc)
+    Q3, T3, D3 = _local_bounds(rec, ia, ib, 2, q0[2], LF[6], LG[6], arc)
+    c2a = rec[ia, _R_DF + _MN_TRIG]
+    s2a = rec[ia, _R_DF + _MN_TRIG + 1]
+    c23a = rec[ia, _R_DF + _MN_TRIG + 2]
+    s23a = rec[ia, _R_DF + _MN_TRIG + 3]
+    c2b = rec[ib, _R_DF + _MN_TRIG]
+    s2b = rec[ib, _R_DF + _MN_TRIG + 1]
+    c23b = rec[ib, _R_DF + _MN_TRIG + 2]
+    s23b = rec[ib, _R_DF + _MN_TRIG + 3]
+    a = _block_bound(B * c23a, B * c23b, rb, arc, B)
+    b = _block_bound(A * rec[ia, _R_C3], A * rec[ib, _R_C3], A, arc, A)
+    c = _block_bound(C * c2a, C * c2b, C, arc, C)
+    e = _block_bound(B * s23a, B * s23b, rb, arc, B)
+    f = _block_bound(C * s2a, C * s2b, C, arc, C)
+    p = _block_bound(rec[ia, _R_DF + _MN_T + 1] + rec[ia, _R_DF + _MN_T + 2],
+                     rec[ib, _R_DF + _MN_T + 1] + rec[ib, _R_DF + _MN_T + 2], A + C, arc, A + C)
+    PF1 = T1
+    PF2 = T2 + Q2 * a + Q3 * (c + a)
+    PF3 = T3 + Q1 * b + Q2 * (a + b) + Q3 * a
+    PG1 = D1
+    PG2 = (2.0 * (T2 * a + T3 * (c + a)) + D2 + Q1 * (b * (c + a))
+           + Q2 * (e * p + a * c + b * (c + a)) + Q3 * (f * T2 + e * p))
+    PG3 = (2.0 * (T1 * b + T2 * (a + b) + T3 * a) + D3 + Q1 * (a * b + T1 * T3)
+           + Q2 * (e * p + T1 * T3) + Q3 * (e * p + c * a + c * b + a * b))
+    return PF1, PF2, PF3, PG1, PG2, PG3
+
+
+@_inlined
+def _min_norm_second_look(rec, ia, ib, q0, LF, LG, arc, links, lip_t2):
+    """NO_ROOT, MONOTONE or UNDECIDED for min-norm's function 0 (``dq . t``) on the segment
+    between records ia and ib (length <= arc; q2's atan2 cut not inside), where the Lipschitz
+    bounds of :func:`_classify` could not decide: the same two tests with the variation of F
+    and of G bounded per joint, by the partial derivatives of :func:`_min_norm_partials` times
+    the total variations of :func:`_variations`.
+
+    Proof. For a C^1 function H of q, points x, y of a curve segment and P_i >= |dH/dq_i| on
+    it, ``|H(x) - H(y)| <= sum_i P_i V_i(x, y)`` (H(x) - H(y) is the integral of
+    ``grad H . dq`` along the curve; V_i(x, y) the total variation of q_i between x and y). A
+    root x of H inside the segment would give ``|H(a)| + |H(b)| <= sum_i P_i (V_i(a, x) +
+    V_i(x, b)) = sum_i P_i V_i(a, b)`` (total variation is additive), so ``H(a) H(b) > 0`` and
+    ``|H(a)| + |H(b)| > sum_i P_i V_i`` exclude a root: for H = F the function has no root
+    (NO_ROOT), for H = G it is strictly monotone along the flow, at most one root (MONOTONE),
+    as in :func:`_classify`. A cell either test cannot decide is still halved.
+    """
+    # every array read first, without a branch in between (numba's reference counts of the
+    # arrays, atomic operations, are then paired in one block and pruned)
+    Fa = rec[ia, _R_F]
+    Fb = rec[ib, _R_F]
+    Ga = rec[ia, _R_DF]
+    Gb = rec[ib, _R_DF]
+    PF1, PF2, PF3, PG1, PG2, PG3 = _min_norm_partials(rec, ia, ib, q0, LF, LG, arc, links)
+    V1, V2, V3 = _variations(
+        rec[ia, _R_Q1], rec[ia, _R_Q2], rec[ia, _R_Q3], rec[ia, _R_C3], rec[ia, _R_T2],
+        rec[ib, _R_Q1], rec[ib, _R_Q2], rec[ib, _R_Q3], rec[ib, _R_C3], rec[ib, _R_T2], links,
+        lip_t2,
+    )  # fmt: skip
+    if Fa * Fb > 0.0 and abs(Fa) + abs(Fb) > (PF1 * V1 + PF2 * V2) + PF3 * V3:
+        return _NO_ROOT
+    if Ga * Gb > 0.0 and abs(Ga) + abs(Gb) > (PG1 * V1 + PG2 * V2) + PG3 * V3:
+        return _MONOTONE
+    return _UNDECIDED
+# fmt: on
 
 
 @_inlined
@@ -1261,6 +1442,8 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
     vbest = np.inf
     _lipschitz_constants(obj, q0, limits, links, LF, LG)
     lip_t2 = LG[nf - 2]  # |q2| - L2 has G = sign(q2) t2: the Lipschitz constant of t2
+    vb_level = np.nan  # the best value whose level of _drop_level is ``level``
+    level = np.nan
     for p in range(npieces):
         pc = pieces[p]
         g = grid[p]
@@ -1290,12 +1473,23 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                 if not ok13a and not ok13b:
                     continue
                 # the grid cell is first tested from the grid's values (most cells are
-                # dropped there, before their records are made)
-                if _drop_cell(obj, g[_G_Q1, j], g[row_q2, j], bsign * g[_G_Q3P, j],
-                              g[_G_C3, j], g[row_t2, j], g[row_D, j], g[_G_Q1, j + 1],
-                              g[row_q2, j + 1], bsign * g[_G_Q3P, j + 1], g[_G_C3, j + 1],
-                              g[row_t2, j + 1], g[row_D, j + 1], links, limits, limit_margin,
-                              lip_t2, min(vgrid, vbest)):
+                # dropped there, before their records are made): _drop_cell with the arc
+                # bound's factors of the grid points (the same bits, see _arc_with) and the
+                # level of the best value computed when it changes
+                vb = min(vgrid, vbest)
+                if vb != vb_level:
+                    vb_level = vb
+                    level = _drop_level(obj, vb)
+                if min(g[_G_D2, j], g[_G_D2, j + 1]) > 0.0:
+                    arc = _arc_with(abs(g[_G_Q1, j + 1] - g[_G_Q1, j]),
+                                    abs(bsign * g[_G_Q3P, j + 1] - bsign * g[_G_Q3P, j]),
+                                    max(g[_G_F1, j], g[_G_F1, j + 1]),
+                                    max(g[_G_F3, j], g[_G_F3, j + 1]), g[row_q2, j],
+                                    g[row_q2, j + 1], g[row_t2, j], g[row_t2, j + 1], lip_t2)
+                else:
+                    arc = np.inf
+                if _drop_with(obj, arc, g[row_q2, j], g[row_q2, j + 1], g[row_D, j],
+                              g[row_D, j + 1], limits, limit_margin, level):
                     continue
                 # the cell's ends on a stack of records, left end on top; a halving inserts
                 # the midpoint below the top. The bottom record is never overwritten: after a
@@ -1353,6 +1547,9 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                                 rec[ib, _R_DF + k], lip_F0 if k == 0 else LF[k],
                                 lip_G0 if k == 0 else LG[k], arc,
                                 _smooth(rec[ia, _R_Q1 + i], rec[ib, _R_Q1 + i], k, nf))
+                            if state == _UNDECIDED and k == 0 and obj == MIN_NORM:
+                                state = _min_norm_second_look(rec, ia, ib, q0, LF, LG, arc,
+                                                              links, lip_t2)
                             fs[_F_STATE, k] = state
                             if state == _UNDECIDED:
                                 undecided = True
@@ -1380,6 +1577,9 @@ def _scan_cells(obj, pieces, npieces, s_grid, q0, limits, links, limit_margin, g
                                 rec[ib, _R_DF + k], lip_F0 if k == 0 else LF[k],
                                 lip_G0 if k == 0 else LG[k], arc,
                                 _smooth(rec[ia, _R_Q1 + i], rec[ib, _R_Q1 + i], k, nf))
+                            if state == _UNDECIDED and k == 0 and obj == MIN_NORM:
+                                state = _min_norm_second_look(rec, ia, ib, q0, LF, LG, arc,
+                                                              links, lip_t2)
                         else:
                             state = int(fs[_F_STATE, k])
                         if state == _NO_ROOT:
@@ -1551,6 +1751,17 @@ def _endpoint_error(tx, ty, links, base_offset, q, ep):
     return math.hypot(ep[0] - tx, ep[1] - ty)
 
 
+@kernel
+def _triples(q0, links, limits):
+    """q0, the link lengths and the joint limits (arrays of 3) as tuples of 3 floats, which the
+    per-target kernels take: a tuple is passed by value, while every array argument of a
+    compiled kernel costs numba's reference counts (atomic operations) at each call, about 20
+    kernel calls with 3 such arrays each per target. Indexing gives the same values, so the
+    same bits."""
+    return ((q0[0], q0[1], q0[2]), (links[0], links[1], links[2]),
+            (limits[0], limits[1], limits[2]))  # fmt: skip
+
+
 # fmt: off
 @kernel
 def solve_one(tx, ty, obj, q0, s_grid, links, limits, base_offset, length_scale, limit_margin,
@@ -1560,9 +1771,11 @@ def solve_one(tx, ty, obj, q0, s_grid, links, limits, base_offset, length_scale,
     All NaN when no admissible point of the solution curve exists.
     """
     pieces, grid, fs, rec, lips, cand = _new_scratch(s_grid.shape[0])
-    f = _solve_target(tx, ty, obj, q0, s_grid, _sin2_grid(s_grid), links, limits, base_offset,
-                      length_scale, limit_margin, pieces, grid, fs, rec, lips, cand, out_q)
-    return f, _endpoint_error(tx, ty, links, base_offset, out_q, out_ep)
+    q0t, linkst, limitst = _triples(q0, links, limits)
+    f = _solve_target(tx, ty, obj, q0t, s_grid, _sin2_grid(s_grid), linkst, limitst,
+                      base_offset, length_scale, limit_margin, pieces, grid, fs, rec, lips, cand,
+                      out_q)
+    return f, _endpoint_error(tx, ty, linkst, base_offset, out_q, out_ep)
 
 
 #: Targets per chunk of the batch kernel (each chunk allocates its scratch once).
@@ -1579,12 +1792,13 @@ def solve_batch(T, obj, q0, s_grid, links, limits, base_offset, length_scale, li
     N = T.shape[0]
     nchunks = (N + _CHUNK - 1) // _CHUNK
     m_grid = _sin2_grid(s_grid)
+    q0t, linkst, limitst = _triples(q0, links, limits)
     for c in prange(nchunks):
         pieces, grid, fs, rec, lips, cand = _new_scratch(s_grid.shape[0])
         for i in range(c * _CHUNK, min(N, (c + 1) * _CHUNK)):
-            f_out[i] = _solve_target(T[i, 0], T[i, 1], obj, q0, s_grid, m_grid, links, limits,
-                                     base_offset, length_scale, limit_margin, pieces, grid, fs,
-                                     rec, lips, cand, q_out[i])
-            err_out[i] = _endpoint_error(T[i, 0], T[i, 1], links, base_offset, q_out[i],
+            f_out[i] = _solve_target(T[i, 0], T[i, 1], obj, q0t, s_grid, m_grid, linkst,
+                                     limitst, base_offset, length_scale, limit_margin, pieces,
+                                     grid, fs, rec, lips, cand, q_out[i])
+            err_out[i] = _endpoint_error(T[i, 0], T[i, 1], linkst, base_offset, q_out[i],
                                          ep_out[i])
 # fmt: on
