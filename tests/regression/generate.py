@@ -59,8 +59,12 @@ status, flag or message other than its printed digits), and after issue 9's seve
 (the n = 3 grid's inlined atan2 / sincos within 1 ulp of libm's, the n >= 4 min-norm barrier
 phase's projection, curvature and warm inertia correction, the sum-abs early finish: every
 float at rounding level, at most 3.6e-15 absolute (an objective value), q at most 7.5e-16; no
-iteration count, status, flag or message other than its printed digits); the
-versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
+iteration count, status, flag or message other than its printed digits), and after issue 9's
+eighth session (the n = 3 min-norm cell scan's second look at dq . t: a root is refined by ITP
+from a whole grid cell instead of a halved one; every min-norm float and what is computed from
+it at rounding level, at most 7.1e-15 absolute (a load margin), q at most 2.8e-16; sum-abs and
+max-abs unchanged; no iteration count, status, flag or message other than its printed digits);
+the versions of Python, numpy and scipy it ran with are in the file: bit-identity is a promise
 for the same machine and library versions.
 
 Regenerate (from the repository root, with the package installed from the code whose
