@@ -153,13 +153,13 @@ def median_time(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
 
 def paired_time(
     fn: Callable[[], object], base: Callable[[], object], repeat: int, base_repeat: int
-) -> tuple[float, float, list[float], object]:
+) -> tuple[float, float, object]:
     """``median_time`` of fn, each repeat preceded by ``base_repeat`` calls of base (the
-    floor): fn's median time, the median of the per-repeat ratios t_fn / median(t_base), every
-    base time, and fn's last result. One untimed call of each comes first."""
+    floor): fn's median time, the median of the per-repeat ratios t_fn / median(t_base), and
+    fn's last result. One untimed call of each comes first."""
     fn()
     base()
-    times, ratios, base_times, out = [], [], [], None
+    times, ratios, out = [], [], None
     for _ in range(repeat):
         b = []
         for _ in range(base_repeat):
@@ -170,8 +170,7 @@ def paired_time(
         out = fn()
         times.append(time.perf_counter() - t)
         ratios.append(times[-1] / statistics.median(b))
-        base_times += b
-    return statistics.median(times), statistics.median(ratios), base_times, out
+    return statistics.median(times), statistics.median(ratios), out
 
 
 def per_call(fn: Callable[[object], object], items: Sequence) -> tuple[float, int]:
@@ -335,7 +334,7 @@ class Bench:
         }
         results = {}
         for objective, (goal, floor_goal) in goals.items():
-            t, ratio, _, res = paired_time(
+            t, ratio, res = paired_time(
                 lambda o=objective: rd.ik(arm, T, q0, o), floor, s.repeat, s.floor_pair
             )
             results[objective] = res

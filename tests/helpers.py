@@ -111,6 +111,16 @@ def far_targets(arm, q0, count: int, seed: int) -> np.ndarray:
     return np.array(out[:count])
 
 
+def fd_jacobian(arm, q, h=1e-6) -> np.ndarray:
+    """dp/dq (2, n) at q by central differences of ``kinematics.endpoint`` (step h)."""
+    J = np.empty((2, arm.n))
+    for i in range(arm.n):
+        e = np.zeros(arm.n)
+        e[i] = h
+        J[:, i] = (kin.endpoint(arm, q + e) - kin.endpoint(arm, q - e)) / (2 * h)
+    return J
+
+
 def complete_by_closed_form(arm, T, head) -> list[tuple[np.ndarray, np.ndarray]]:
     """Both elbows' configurations (rows) with the first n - 2 angles ``head`` (rows) that
     reach T by the two-link closed form (eq. 7), and where they exist: ``[(q, ok)]`` for

@@ -21,20 +21,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from helpers import complete_by_closed_form as complete
-from helpers import far_targets, q0_for
+from helpers import far_targets, fd_jacobian, q0_for
 
 from dualtriangle import kinematics as kin
 from dualtriangle import presets
 from dualtriangle import redundancy as rd
-
-
-def fd_jacobian(arm, q, h=1e-6):
-    J = np.empty((2, arm.n))
-    for i in range(arm.n):
-        e = np.zeros(arm.n)
-        e[i] = h
-        J[:, i] = (kin.endpoint(arm, q + e) - kin.endpoint(arm, q - e)) / (2 * h)
-    return J
 
 
 def subgradient_violation(arm, q, q0):

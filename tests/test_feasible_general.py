@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import q0_for
+from helpers import complete_by_closed_form, q0_for
 
 from dualtriangle import constraints as C
 from dualtriangle import kinematics as kin
@@ -35,25 +35,13 @@ SAMPLES = {4: 200_000, 5: 300_000}
 
 def two_link_samples(arm, T, lo, hi, count, seed):
     """Exact solutions of p(q) = T: q_1..q_{n-2} uniform in [lo, hi], the last two in
-    closed form (law of cosines), both elbows; rows inside [lo, hi]."""
+    closed form (eq. 7), both elbows; rows inside [lo, hi]."""
     n = arm.n
     rng = np.random.default_rng(seed)
     Q = rng.uniform(lo[: n - 2], hi[: n - 2], (count, n - 2))
-    l = arm.link_lengths
-    ang = np.cumsum(Q, axis=1)
-    jx = arm.base_offset + (l[: n - 2] * np.cos(ang)).sum(1)
-    jy = (l[: n - 2] * np.sin(ang)).sum(1)
-    dx, dy = T[0] - jx, T[1] - jy
-    l1, l2 = l[n - 2], l[n - 1]
-    c = (dx**2 + dy**2 - l1**2 - l2**2) / (2 * l1 * l2)
-    keep = np.abs(c) <= 1
-    dx, dy, c, Q, ang = dx[keep], dy[keep], c[keep], Q[keep], ang[keep]
     rows = []
-    for sign in (1.0, -1.0):
-        qb = sign * np.arccos(c)
-        qa = np.arctan2(dy, dx) - np.arctan2(l2 * np.sin(qb), l1 + l2 * np.cos(qb)) - ang[:, -1]
-        qa = (qa + np.pi) % (2 * np.pi) - np.pi
-        R = np.column_stack([Q, qa, qb])
+    for R, reached in complete_by_closed_form(arm, T, Q):
+        R = R[reached]
         rows.append(R[np.all((R >= lo) & (R <= hi), axis=1)])
     return np.concatenate(rows)
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import complete_by_closed_form, far_targets, q0_for
+from helpers import complete_by_closed_form, far_targets, fd_jacobian, q0_for
 from scipy.optimize import minimize
 
 from dualtriangle import Manipulator, Segment
@@ -134,15 +134,6 @@ def reference(arm, T, q0, name, polish=3, random_starts=3, seed=0):
 
 # --------------------------------------------------------------------------------------
 # first-order optimality, checked with finite differences
-
-
-def fd_jacobian(arm, q, h=1e-6):
-    J = np.empty((2, arm.n))
-    for i in range(arm.n):
-        e = np.zeros(arm.n)
-        e[i] = h
-        J[:, i] = (kin.endpoint(arm, q + e) - kin.endpoint(arm, q - e)) / (2 * h)
-    return J
 
 
 def kkt_violation(arm, q, q0, name, tol_active=1e-9):

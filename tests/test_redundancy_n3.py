@@ -630,6 +630,27 @@ def _min_norm_segments(arm, seed, n_targets):
                     yield q0, pc, branch, sa, sa + width
 
 
+def _min_norm_cells(arm, seed, n_targets):
+    """The segments of _min_norm_segments as the scan sees them: (q0, pc, branch, sa, sb, rec,
+    LF, LG, arc, lip_t2, ends) with the two end records (the left one on top, as the scan),
+    the Lipschitz constants, the arc bound and the ends' (q1, q2, q3, cos q3, t2); segments
+    where q2's atan2 cut may lie inside are left out (the scan does not classify those)."""
+    links, lim = arm.link_lengths, arm.joint_limits
+    LF = np.zeros(15)
+    LG = np.zeros(15)
+    for q0, pc, branch, sa, sb in _min_norm_segments(arm, seed, n_targets):
+        _n3._lipschitz_constants(_n3.MIN_NORM, q0, lim, links, LF, LG)
+        lip_t2 = LG[_n3._N_FUNCTIONS[_n3.MIN_NORM] - 2]
+        rec = np.zeros((2, _n3._REC))
+        _min_norm_record(arm, rec, 1, pc, sa, branch, q0)
+        _min_norm_record(arm, rec, 0, pc, sb, branch, q0)
+        ends = [rec[r, [_n3._R_Q1, _n3._R_Q2, _n3._R_Q3, _n3._R_C3, _n3._R_T2]] for r in (1, 0)]
+        arc = _n3._arc_bound(*ends[0], *ends[1], links, lip_t2)
+        if abs(rec[1, _n3._R_Q2]) + arc >= np.pi or abs(rec[0, _n3._R_Q2]) + arc >= np.pi:
+            continue
+        yield q0, pc, branch, sa, sb, rec, LF, LG, arc, lip_t2, ends
+
+
 @pytest.mark.parametrize("arm_name", list(ARMS))
 def test_min_norm_partials_and_variations_bound_dense_samples(arm_name):
     # _min_norm_partials (bounds on |dF/dq_i|, |dG/dq_i| of F = dq . t on a segment) against
@@ -639,22 +660,11 @@ def test_min_norm_partials_and_variations_bound_dense_samples(arm_name):
     # possibly inside, skipped); at least 10^4 points per arm, 4 arms
     arm = ARMS[arm_name]
     links, lim = arm.link_lengths, arm.joint_limits
-    LF = np.zeros(15)
-    LG = np.zeros(15)
     h = 1e-6
     fd = 1e-7  # the central differences' own error (rounding 1e-16 / h and O(h^2) terms)
     points = 0
     tight = []
-    for q0, pc, branch, sa, sb in _min_norm_segments(arm, 31, 36):
-        _n3._lipschitz_constants(_n3.MIN_NORM, q0, lim, links, LF, LG)
-        lip_t2 = LG[_n3._N_FUNCTIONS[_n3.MIN_NORM] - 2]
-        rec = np.zeros((2, _n3._REC))
-        _min_norm_record(arm, rec, 1, pc, sa, branch, q0)  # the left end on top, as the scan
-        _min_norm_record(arm, rec, 0, pc, sb, branch, q0)
-        ends = [rec[r, [_n3._R_Q1, _n3._R_Q2, _n3._R_Q3, _n3._R_C3, _n3._R_T2]] for r in (1, 0)]
-        arc = _n3._arc_bound(*ends[0], *ends[1], links, lip_t2)
-        if abs(rec[1, _n3._R_Q2]) + arc >= np.pi or abs(rec[0, _n3._R_Q2]) + arc >= np.pi:
-            continue
+    for q0, pc, branch, sa, sb, rec, LF, LG, arc, lip_t2, ends in _min_norm_cells(arm, 31, 36):
         bounds = np.array(_n3._min_norm_partials(rec, 1, 0, q0, LF, LG, arc, links))
         V = np.array(_n3._variations(*ends[0], *ends[1], links, lip_t2))
         s = np.linspace(sa, sb, 101)
@@ -680,19 +690,8 @@ def test_min_norm_second_look_holds_on_dense_samples(arm_name):
     # NO_ROOT never where F changes sign, MONOTONE never where G does (F is then monotone)
     arm = ARMS[arm_name]
     links, lim = arm.link_lengths, arm.joint_limits
-    LF = np.zeros(15)
-    LG = np.zeros(15)
     decided = {_n3._NO_ROOT: 0, _n3._MONOTONE: 0, _n3._UNDECIDED: 0}
-    for q0, pc, branch, sa, sb in _min_norm_segments(arm, 32, 36):
-        _n3._lipschitz_constants(_n3.MIN_NORM, q0, lim, links, LF, LG)
-        lip_t2 = LG[_n3._N_FUNCTIONS[_n3.MIN_NORM] - 2]
-        rec = np.zeros((2, _n3._REC))
-        _min_norm_record(arm, rec, 1, pc, sa, branch, q0)
-        _min_norm_record(arm, rec, 0, pc, sb, branch, q0)
-        ends = [rec[r, [_n3._R_Q1, _n3._R_Q2, _n3._R_Q3, _n3._R_C3, _n3._R_T2]] for r in (1, 0)]
-        arc = _n3._arc_bound(*ends[0], *ends[1], links, lip_t2)
-        if abs(rec[1, _n3._R_Q2]) + arc >= np.pi or abs(rec[0, _n3._R_Q2]) + arc >= np.pi:
-            continue
+    for q0, pc, branch, sa, sb, rec, LF, LG, arc, lip_t2, _ in _min_norm_cells(arm, 32, 36):
         state = _n3._min_norm_second_look(rec, 1, 0, q0, LF, LG, arc, links, lip_t2)
         decided[state] += 1
         s = np.linspace(sa, sb, 401)
